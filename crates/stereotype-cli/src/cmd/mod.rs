@@ -1,0 +1,4 @@
+//! One module per subcommand: `Args` (clap derive) and `run(args)`.
+
+pub mod convert;
+pub mod info;

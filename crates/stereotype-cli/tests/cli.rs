@@ -1,0 +1,148 @@
+//! The `stereotype` binary driven end to end in a temporary folder: exit codes, messages, files.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use stereotype_core::{Image, io};
+
+fn stereotype(args: &[&str], dir: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_stereotype"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("binary runs")
+}
+
+fn text(o: &Output) -> (String, String) {
+    (
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn info_describes_an_image_and_a_disparity_map() {
+    let d = tempfile::tempdir().unwrap();
+    let img = Image::<u8>::from_fn(8, 4, |x, _| (x * 10) as u8);
+    io::save(d.path().join("g.png"), &img.view()).unwrap();
+    let disp = Image::<f32>::from_vec(2, 2, vec![1.0, f32::NAN, 3.0, f32::INFINITY]).unwrap();
+    io::save(d.path().join("d.pfm"), &disp.view()).unwrap();
+    let o = stereotype(&["info", "g.png", "d.pfm"], d.path());
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        out.contains("g.png: 8x4 8-bit grey, min 0.000 max 70.000 mean 35.000"),
+        "{out}"
+    );
+    assert!(
+        out.contains(
+            "d.pfm: 2x2 disparity (f32), min 1.000 max 3.000 mean 2.000, valid 50.00% (2 of 4)"
+        ),
+        "{out}"
+    );
+}
+
+#[test]
+fn info_example_runs_without_files() {
+    let d = tempfile::tempdir().unwrap();
+    let o = stereotype(&["info", "--example"], d.path());
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        out.contains("example disparity: 640x480 32-bit float"),
+        "{out}"
+    );
+    // 80 × 80 of the 640 × 480 pixels are invalid: 97.92 % valid.
+    assert!(out.contains("valid 97.92%"), "{out}");
+}
+
+#[test]
+fn convert_round_trips_disparity_and_refuses_to_overwrite() {
+    let d = tempfile::tempdir().unwrap();
+    let disp = Image::<f32>::from_fn(5, 3, |x, y| {
+        if x == y {
+            f32::NAN
+        } else {
+            (x * 7 + y) as f32 * 0.25
+        }
+    });
+    io::save(d.path().join("d.pfm"), &disp.view()).unwrap();
+    let o = stereotype(&["convert", "d.pfm", "d16.png", "--scale", "256"], d.path());
+    assert!(o.status.success(), "{}", text(&o).1);
+    let o = stereotype(&["convert", "d16.png", "back.pfm", "--disparity"], d.path());
+    assert!(o.status.success(), "{}", text(&o).1);
+    let back = io::read_pfm(d.path().join("back.pfm")).unwrap();
+    for (a, b) in disp.rows().flatten().zip(back.rows().flatten()) {
+        assert!(a.is_nan() && b.is_nan() || a == b, "{a} vs {b}"); // quarter pixels are exact at scale 256
+    }
+    let o = stereotype(&["convert", "d.pfm", "c.png", "--color"], d.path());
+    assert!(o.status.success());
+    assert_eq!(
+        io::read(d.path().join("c.png")).unwrap().kind(),
+        stereotype_core::PixelKind::Rgb8
+    );
+    // Existing output: refused with exit code 1 and a message, file untouched.
+    let before = std::fs::read(d.path().join("c.png")).unwrap();
+    let o = stereotype(&["convert", "d.pfm", "c.png"], d.path());
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        text(&o).1.contains("already exists; pass --force"),
+        "{}",
+        text(&o).1
+    );
+    assert_eq!(std::fs::read(d.path().join("c.png")).unwrap(), before);
+}
+
+#[test]
+fn exit_codes_and_one_line_errors() {
+    let d = tempfile::tempdir().unwrap();
+    let o = stereotype(&["info", "--no-such-flag"], d.path());
+    assert_eq!(o.status.code(), Some(2), "usage error exits 2");
+    let o = stereotype(&["info", "missing.png"], d.path());
+    assert_eq!(o.status.code(), Some(1), "runtime error exits 1");
+    let err = text(&o).1;
+    assert!(
+        err.starts_with("error: reading missing.png: missing.png:"),
+        "{err}"
+    );
+    assert_eq!(err.trim_end().lines().count(), 1, "one line: {err}");
+    assert!(!err.contains("panicked"));
+    std::fs::write(d.path().join("bad.pfm"), b"Pf\n2 2\n-1\n\0").unwrap();
+    let o = stereotype(&["info", "bad.pfm"], d.path());
+    assert_eq!(o.status.code(), Some(1));
+    assert!(text(&o).1.contains("truncated PFM"), "{}", text(&o).1);
+    let o = stereotype(&["info", "--help"], d.path());
+    assert!(o.status.success());
+    assert!(text(&o).0.contains("Examples:"));
+}
+
+#[cfg(unix)]
+#[test]
+fn broken_pipe_exits_quietly() {
+    use std::process::Stdio;
+    let d = tempfile::tempdir().unwrap();
+    let img = Image::<u8>::new(2, 2);
+    io::save(d.path().join("g.png"), &img.view()).unwrap();
+    let files: Vec<String> = std::iter::repeat_n("g.png".to_string(), 20000).collect();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_stereotype"))
+        .arg("info")
+        .args(&files)
+        .current_dir(d.path())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take()); // close the reading end at once
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        out.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
