@@ -15,6 +15,9 @@ fn allowed() -> BTreeMap<&'static str, BTreeSet<&'static str>> {
         ("stereotype-calib", &["stereotype-core", "stereotype-geom"]),
         ("stereotype-features", &["stereotype-core"]),
         ("stereotype-detect", &["stereotype-core"]),
+        // Keyboard layouts (built-in, KLE, QMK): shared by the simulator and the typing system,
+        // so it sits in the vision layer on core alone.
+        ("stereotype-layout", &["stereotype-core"]),
         (
             "stereotype-stereo",
             &["stereotype-core", "stereotype-geom", "stereotype-calib"],
@@ -43,6 +46,7 @@ fn allowed() -> BTreeMap<&'static str, BTreeSet<&'static str>> {
                 "stereotype-features",
                 "stereotype-detect",
                 "stereotype-learn",
+                "stereotype-layout",
             ],
         ),
     ];
