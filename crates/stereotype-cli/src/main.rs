@@ -24,18 +24,51 @@ struct Cli {
 enum Command {
     Info(cmd::info::Args),
     Convert(cmd::convert::Args),
+    Disparity(cmd::disparity::Args),
+    Eval(cmd::eval::Args),
+    Bench(cmd::bench::Args),
+    Match(cmd::match_cmd::Args),
+    FindObject(cmd::find_object::Args),
+    Detect(cmd::detect::Args),
+    Hands(cmd::hands::Args),
+    Calibrate(cmd::calibrate::Args),
+    Rectify(cmd::rectify::Args),
+    Undistort(cmd::undistort::Args),
+    Simulate(cmd::simulate::Args),
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Info(a) => cmd::info::run(a),
         Command::Convert(a) => cmd::convert::run(a),
+        Command::Disparity(a) => cmd::disparity::run(a),
+        Command::Eval(a) => cmd::eval::run(a),
+        Command::Bench(a) => cmd::bench::run(a),
+        Command::Match(a) => cmd::match_cmd::run(a),
+        Command::FindObject(a) => cmd::find_object::run(a),
+        Command::Detect(a) => cmd::detect::run(a),
+        Command::Hands(a) => cmd::hands::run(a),
+        Command::Calibrate(a) => cmd::calibrate::run(a),
+        Command::Rectify(a) => cmd::rectify::run(a),
+        Command::Undistort(a) => cmd::undistort::run(a),
+        Command::Simulate(a) => cmd::simulate::run(a),
     }
 }
 
 fn main() -> ExitCode {
     // A panic is a bug in Stereotype, never the user's fault: one line, no backtrace.
     std::panic::set_hook(Box::new(|info| {
+        // `println!` panics when stdout is a closed pipe (`stereotype … | head`): that is the
+        // reader's choice, not an error, so end quietly with status 0.
+        let payload = info.payload();
+        let msg = payload
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| payload.downcast_ref::<&str>().copied())
+            .unwrap_or_default();
+        if msg.contains("failed printing to stdout") && msg.contains("Broken pipe") {
+            std::process::exit(0);
+        }
         let _ = writeln!(
             std::io::stderr(),
             "stereotype: internal error: {info} (please report this)"

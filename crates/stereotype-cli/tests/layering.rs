@@ -33,7 +33,12 @@ fn allowed() -> BTreeMap<&'static str, BTreeSet<&'static str>> {
         ),
         (
             "stereotype-sim",
-            &["stereotype-core", "stereotype-geom", "stereotype-calib"],
+            &[
+                "stereotype-core",
+                "stereotype-geom",
+                "stereotype-calib",
+                "stereotype-layout",
+            ],
         ),
         ("stereotype-learn", &["stereotype-core"]),
         (

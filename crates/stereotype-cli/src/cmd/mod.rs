@@ -1,4 +1,16 @@
 //! One module per subcommand: `Args` (clap derive) and `run(args)`.
 
+pub mod bench;
+pub mod calibrate;
 pub mod convert;
+pub mod detect;
+pub mod disparity;
+pub mod eval;
+pub mod eval_stereo;
+pub mod find_object;
+pub mod hands;
 pub mod info;
+pub mod match_cmd;
+pub mod rectify;
+pub mod simulate;
+pub mod undistort;

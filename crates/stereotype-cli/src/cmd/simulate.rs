@@ -1,0 +1,138 @@
+//! `stereotype simulate`: render a synthetic stereo typing recording with exact ground truth.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use stereotype_sim::recording::{self, WriteOptions};
+use stereotype_sim::{BUILTIN_SCENARIOS, Scenario, Simulator};
+
+/// Render a synthetic stereo clip of hands typing on a keyboard, with exact ground truth.
+///
+/// Writes the recording folder: rig.yaml (OpenCV FileStorage), frames.csv, left/NNNNNN.png,
+/// right/NNNNNN.png, layout.json and truth.json (true rig and keyboard pose, fingertips in 3D
+/// and in both images per frame, every key press with its timing, the typed text).
+///
+/// Built-in scenarios: quickstart (640x480, 60 fps, good light, a pangram), dim-light,
+/// fast-typist (90 WPM), resting-hands (fingers rest on the home row: touches that are not
+/// presses), printed-keyboard (a flat paper keyboard), numpad, noisy-webcam (30 fps, strong
+/// noise, motion blur and JPEG loss), far-camera (1280x720 at 650 mm). Or a TOML file; every
+/// field is optional (see docs/algorithms/sim.md).
+///
+/// Examples:
+///   stereotype simulate --scenario quickstart --out rec/
+///   stereotype simulate --scenario fast-typist --out rec/ --seconds 3 --seed 7 --preview p.png
+///   stereotype simulate --scenario my.toml --out rec/ --rectified-gt 30 --force
+#[derive(Debug, clap::Args)]
+#[command(verbatim_doc_comment)]
+pub struct Args {
+    /// A built-in scenario name or a TOML file.
+    #[arg(long, default_value = "quickstart")]
+    scenario: String,
+    /// Output folder (created; an existing non-empty folder needs --force).
+    #[arg(long, required_unless_present = "list")]
+    out: Option<PathBuf>,
+    /// Clip length in seconds (default: the scenario's).
+    #[arg(long)]
+    seconds: Option<f64>,
+    /// Random seed (default: the scenario's).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Also write the left depth map (truth/depth_NNNNNN.pfm, mm) every N frames.
+    #[arg(long, value_name = "N", num_args = 0..=1, default_missing_value = "30")]
+    depth: Option<usize>,
+    /// Also write a rectified pair and its exact disparity (truth/rect_*.png, truth/disp_*.pfm)
+    /// every N frames.
+    #[arg(long, value_name = "N", num_args = 0..=1, default_missing_value = "30")]
+    rectified_gt: Option<usize>,
+    /// Write a preview PNG (left | right | depth) of one frame.
+    #[arg(long)]
+    preview: Option<PathBuf>,
+    /// The frame shown in the preview (default: the middle one).
+    #[arg(long)]
+    preview_frame: Option<usize>,
+    /// Write into an existing non-empty folder.
+    #[arg(long)]
+    force: bool,
+    /// List the built-in scenarios and exit.
+    #[arg(long)]
+    list: bool,
+}
+
+fn every(n: Option<usize>, frames: usize) -> anyhow::Result<Vec<usize>> {
+    match n {
+        None => Ok(Vec::new()),
+        Some(0) => bail!("--depth / --rectified-gt N must be at least 1"),
+        Some(n) => Ok((0..frames).step_by(n).collect()),
+    }
+}
+
+fn check_dir(dir: &Path, force: bool) -> anyhow::Result<()> {
+    if dir.exists() {
+        if !dir.is_dir() {
+            bail!("{} exists and is not a folder", dir.display());
+        }
+        let non_empty = std::fs::read_dir(dir)
+            .with_context(|| format!("reading {}", dir.display()))?
+            .next()
+            .is_some();
+        if non_empty && !force {
+            bail!(
+                "{} is not empty; pass --force to write into it",
+                dir.display()
+            );
+        }
+    }
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    if a.list {
+        for n in BUILTIN_SCENARIOS {
+            println!("{n}");
+        }
+        return Ok(());
+    }
+    let Some(out) = a.out else {
+        bail!("--out is required")
+    };
+    let mut sc = Scenario::resolve(&a.scenario)?;
+    if let Some(s) = a.seconds {
+        sc.seconds = s;
+    }
+    sc.validate().context("--seconds")?;
+    let sim = Simulator::new(&sc, a.seed)?;
+    check_dir(&out, a.force)?;
+    let opts = WriteOptions {
+        depth_frames: every(a.depth, sim.frames)?,
+        rectified_frames: every(a.rectified_gt, sim.frames)?,
+        rectified_spp: 16,
+    };
+    let bar = crate::util::progress(sim.frames as u64, "simulate");
+    if !std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    recording::write(&sim, &out, &opts, &mut |done, _| {
+        bar.set_position(done as u64)
+    })?;
+    bar.finish_and_clear();
+    if let Some(p) = &a.preview {
+        crate::util::check_output(p, a.force)?;
+        let f = a
+            .preview_frame
+            .unwrap_or(sim.frames / 2)
+            .min(sim.frames - 1);
+        let img = recording::preview(&sim, f);
+        stereotype_core::io::save(p, &img.view())?;
+    }
+    println!(
+        "{}: {} frames {}x{} at {} fps, {} presses, text {:?}",
+        out.display(),
+        sim.frames,
+        sim.rig.left.width,
+        sim.rig.left.height,
+        sim.scenario.rig.fps,
+        sim.presses_in_clip().len(),
+        sim.typed_text()
+    );
+    Ok(())
+}

@@ -1,0 +1,630 @@
+//! Operator kernels on flat f32 buffers (NHWC, batch 1), following the TFLite reference
+//! kernels' semantics. Each kernel writes its whole output.
+
+use super::Activation;
+use super::gemm::{self, PackedB};
+use super::loader::{Broadcast, Geom, Op, OpKind};
+
+/// Runs one operator, reading its inputs from `values` and replacing its output buffer.
+pub(crate) fn execute(op: &Op, values: &mut [Vec<f32>], scratch: &mut Vec<f32>) {
+    let y = match op {
+        Op::Conv { y, .. }
+        | Op::Depthwise { y, .. }
+        | Op::FullyConnected { y, .. }
+        | Op::Binary { y, .. }
+        | Op::Prelu { y, .. }
+        | Op::Unary { y, .. }
+        | Op::Pool { y, .. }
+        | Op::Mean { y, .. }
+        | Op::Pad { y, .. }
+        | Op::Reshape { y, .. }
+        | Op::Concat { y, .. }
+        | Op::Resize { y, .. } => *y,
+    };
+    let mut out = std::mem::take(&mut values[y]);
+    let v = &*values;
+    match op {
+        Op::Conv { x, w, g, act, .. } => conv(&v[*x], w, g, *act, scratch, &mut out),
+        Op::Depthwise {
+            x,
+            w,
+            bias,
+            mult,
+            g,
+            act,
+            ..
+        } => depthwise(&v[*x], w, bias, *mult, g, *act, &mut out),
+        Op::FullyConnected {
+            x, w, rows, act, ..
+        } => gemm::gemm(&v[*x], w.k, *rows, w, *act, &mut out),
+        Op::Binary {
+            kind,
+            a,
+            b,
+            bc,
+            act,
+            ..
+        } => {
+            let (lo, hi) = act.bounds();
+            if *kind == OpKind::Add {
+                binary(&v[*a], &v[*b], bc, &mut out, |p, q| (p + q).max(lo).min(hi));
+            } else {
+                binary(&v[*a], &v[*b], bc, &mut out, |p, q| (p * q).max(lo).min(hi));
+            }
+        }
+        Op::Prelu { x, alpha, bc, .. } => binary(&v[*x], &v[*alpha], bc, &mut out, |p, a| {
+            if p >= 0.0 { p } else { p * a }
+        }),
+        Op::Unary { kind, x, .. } => {
+            let f: fn(f32) -> f32 = match kind {
+                OpKind::Logistic => |p| 1.0 / (1.0 + (-p).exp()),
+                OpKind::Relu => |p| p.max(0.0),
+                OpKind::ReluN1To1 => |p| p.clamp(-1.0, 1.0),
+                _ => |p| p.clamp(0.0, 6.0),
+            };
+            for (o, &p) in out.iter_mut().zip(&v[*x]) {
+                *o = f(p);
+            }
+        }
+        Op::Pool {
+            kind, x, g, act, ..
+        } => pool(&v[*x], *kind == OpKind::MaxPool2d, g, *act, &mut out),
+        Op::Mean {
+            x, dims, reduce, ..
+        } => mean(&v[*x], *dims, *reduce, &mut out),
+        Op::Pad {
+            x,
+            dims,
+            before,
+            out: od,
+            ..
+        } => pad(&v[*x], *dims, *before, *od, &mut out),
+        Op::Reshape { x, .. } => out.copy_from_slice(&v[*x]),
+        Op::Concat {
+            xs,
+            outer,
+            inner,
+            act,
+            ..
+        } => {
+            let total: usize = inner.iter().sum();
+            for o in 0..*outer {
+                let mut at = o * total;
+                for (&t, &n) in xs.iter().zip(inner) {
+                    let src = &v[t][o * n..][..n];
+                    for (d, &s) in out[at..at + n].iter_mut().zip(src) {
+                        *d = act.apply(s);
+                    }
+                    at += n;
+                }
+            }
+        }
+        Op::Resize {
+            x,
+            ih,
+            iw,
+            c,
+            oh,
+            ow,
+            align_corners,
+            half_pixel,
+            ..
+        } => {
+            resize_bilinear(
+                &v[*x],
+                (*ih, *iw, *c),
+                (*oh, *ow),
+                *align_corners,
+                *half_pixel,
+                &mut out,
+            );
+        }
+    }
+    values[y] = out;
+}
+
+/// `CONV_2D`: 1×1 stride-1 convolutions multiply the input directly; others go through im2col
+/// (rows of `kh·kw·ic` values in the filter's `(ky, kx, c)` order, zeros for padding).
+fn conv(
+    x: &[f32],
+    w: &PackedB,
+    g: &Geom,
+    act: Activation,
+    scratch: &mut Vec<f32>,
+    out: &mut [f32],
+) {
+    let m = g.oh * g.ow;
+    if g.kh == 1 && g.kw == 1 && g.sh == 1 && g.sw == 1 && g.pt == 0 && g.pl == 0 {
+        gemm::gemm(x, g.ic, m, w, act, out);
+        return;
+    }
+    let k = g.kh * g.kw * g.ic;
+    scratch.clear();
+    scratch.resize(m * k, 0.0);
+    for oy in 0..g.oh {
+        for ox in 0..g.ow {
+            let row = &mut scratch[(oy * g.ow + ox) * k..][..k];
+            for ky in 0..g.kh {
+                let iy = (oy * g.sh + ky * g.dh) as isize - g.pt as isize;
+                for kx in 0..g.kw {
+                    let ix = (ox * g.sw + kx * g.dw) as isize - g.pl as isize;
+                    let dst = &mut row[(ky * g.kw + kx) * g.ic..][..g.ic];
+                    if iy >= 0 && (iy as usize) < g.ih && ix >= 0 && (ix as usize) < g.iw {
+                        dst.copy_from_slice(
+                            &x[(iy as usize * g.iw + ix as usize) * g.ic..][..g.ic],
+                        );
+                    }
+                }
+            }
+        }
+    }
+    gemm::gemm(scratch, k, m, w, act, out);
+}
+
+/// Valid filter taps `[lo, hi)` along one axis for output `o` (no branch in the tap loop).
+#[inline]
+fn taps(o: usize, s: usize, d: usize, pad: usize, k: usize, n: usize) -> (usize, usize) {
+    let start = (o * s) as isize - pad as isize;
+    let mut lo = 0;
+    while lo < k && start + ((lo * d) as isize) < 0 {
+        lo += 1;
+    }
+    let mut hi = k;
+    while hi > lo && start + ((hi - 1) * d) as isize >= n as isize {
+        hi -= 1;
+    }
+    (lo, hi)
+}
+
+/// `DEPTHWISE_CONV_2D`, filter `[kh, kw, ic · mult]`, output channel `c · mult + m` reads input
+/// channel `c`.
+fn depthwise(
+    x: &[f32],
+    w: &[f32],
+    bias: &[f32],
+    mult: usize,
+    g: &Geom,
+    act: Activation,
+    out: &mut [f32],
+) {
+    if mult == 1 {
+        #[cfg(target_arch = "x86_64")]
+        if super::cpu_has_avx2_fma() {
+            // SAFETY: AVX2 and FMA were detected at run time; the kernel uses safe indexing.
+            unsafe { depthwise1_avx2(x, w, bias, g, act, out) };
+            return;
+        }
+        depthwise1(x, w, bias, g, act, out);
+        return;
+    }
+    let oc = g.oc;
+    for oy in 0..g.oh {
+        let (ylo, yhi) = taps(oy, g.sh, g.dh, g.pt, g.kh, g.ih);
+        for ox in 0..g.ow {
+            let (xlo, xhi) = taps(ox, g.sw, g.dw, g.pl, g.kw, g.iw);
+            let o = &mut out[(oy * g.ow + ox) * oc..][..oc];
+            o.copy_from_slice(bias);
+            for ky in ylo..yhi {
+                let iy = oy * g.sh + ky * g.dh - g.pt;
+                for kx in xlo..xhi {
+                    let ix = ox * g.sw + kx * g.dw - g.pl;
+                    let xi = &x[(iy * g.iw + ix) * g.ic..][..g.ic];
+                    let wk = &w[(ky * g.kw + kx) * oc..][..oc];
+                    for (c, &xv) in xi.iter().enumerate() {
+                        for mm in 0..mult {
+                            o[c * mult + mm] += xv * wk[c * mult + mm];
+                        }
+                    }
+                }
+            }
+            for v in o.iter_mut() {
+                *v = act.apply(*v);
+            }
+        }
+    }
+}
+
+/// The scalar depthwise kernel (multiplier 1), the oracle of the AVX2 one.
+fn depthwise1(x: &[f32], w: &[f32], bias: &[f32], g: &Geom, act: Activation, out: &mut [f32]) {
+    let c = g.oc;
+    let (lo, hi) = act.bounds();
+    for oy in 0..g.oh {
+        let (ylo, yhi) = taps(oy, g.sh, g.dh, g.pt, g.kh, g.ih);
+        for ox in 0..g.ow {
+            let (xlo, xhi) = taps(ox, g.sw, g.dw, g.pl, g.kw, g.iw);
+            let o = &mut out[(oy * g.ow + ox) * c..][..c];
+            o.copy_from_slice(bias);
+            for ky in ylo..yhi {
+                let iy = oy * g.sh + ky * g.dh - g.pt;
+                for kx in xlo..xhi {
+                    let ix = ox * g.sw + kx * g.dw - g.pl;
+                    let xi = &x[(iy * g.iw + ix) * c..][..c];
+                    let wk = &w[(ky * g.kw + kx) * c..][..c];
+                    for ((ov, &xv), &wv) in o.iter_mut().zip(xi).zip(wk) {
+                        *ov += xv * wv;
+                    }
+                }
+            }
+            for v in o.iter_mut() {
+                *v = v.max(lo).min(hi);
+            }
+        }
+    }
+}
+
+/// The AVX2+FMA depthwise kernel (multiplier 1): per output pixel, channels in blocks of 32
+/// and 8 held in registers across the filter taps; a scalar tail for `c % 8`. Differs from
+/// the scalar kernel by FMA rounding only.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn depthwise1_avx2(
+    x: &[f32],
+    w: &[f32],
+    bias: &[f32],
+    g: &Geom,
+    act: Activation,
+    out: &mut [f32],
+) {
+    use std::arch::x86_64::*;
+    let c = g.oc;
+    let (lo, hi) = act.bounds();
+    let (vlo, vhi) = (_mm256_set1_ps(lo), _mm256_set1_ps(hi));
+    if x.len() < g.ih * g.iw * c
+        || w.len() < g.kh * g.kw * c
+        || bias.len() < c
+        || out.len() < g.oh * g.ow * c
+    {
+        debug_assert!(false, "depthwise buffers shorter than the geometry");
+        return;
+    }
+    let (xp, wp, bp) = (x.as_ptr(), w.as_ptr(), bias.as_ptr());
+    for oy in 0..g.oh {
+        let (ylo, yhi) = taps(oy, g.sh, g.dh, g.pt, g.kh, g.ih);
+        for ox in 0..g.ow {
+            let (xlo, xhi) = taps(ox, g.sw, g.dw, g.pl, g.kw, g.iw);
+            let op = out[(oy * g.ow + ox) * c..][..c].as_mut_ptr();
+            let mut cb = 0;
+            // SAFETY (whole block): every offset is `pixel * c + channel` with the pixel inside
+            // the tensor (tap ranges from `taps`) and channel + 8 <= c (or < c in the tail), or
+            // `tap * c + channel` with tap < kh * kw: within the lengths checked above.
+            unsafe {
+                while cb + 32 <= c {
+                    let mut acc = [_mm256_setzero_ps(); 4];
+                    for (j, a) in acc.iter_mut().enumerate() {
+                        *a = _mm256_loadu_ps(bp.add(cb + 8 * j));
+                    }
+                    for ky in ylo..yhi {
+                        let iy = oy * g.sh + ky * g.dh - g.pt;
+                        for kx in xlo..xhi {
+                            let ix = ox * g.sw + kx * g.dw - g.pl;
+                            let xq = xp.add((iy * g.iw + ix) * c + cb);
+                            let wq = wp.add((ky * g.kw + kx) * c + cb);
+                            for (j, a) in acc.iter_mut().enumerate() {
+                                *a = _mm256_fmadd_ps(
+                                    _mm256_loadu_ps(xq.add(8 * j)),
+                                    _mm256_loadu_ps(wq.add(8 * j)),
+                                    *a,
+                                );
+                            }
+                        }
+                    }
+                    for (j, a) in acc.iter().enumerate() {
+                        _mm256_storeu_ps(
+                            op.add(cb + 8 * j),
+                            _mm256_min_ps(_mm256_max_ps(*a, vlo), vhi),
+                        );
+                    }
+                    cb += 32;
+                }
+                while cb + 8 <= c {
+                    let mut a = _mm256_loadu_ps(bp.add(cb));
+                    for ky in ylo..yhi {
+                        let iy = oy * g.sh + ky * g.dh - g.pt;
+                        for kx in xlo..xhi {
+                            let ix = ox * g.sw + kx * g.dw - g.pl;
+                            let xq = xp.add((iy * g.iw + ix) * c + cb);
+                            let wq = wp.add((ky * g.kw + kx) * c + cb);
+                            a = _mm256_fmadd_ps(_mm256_loadu_ps(xq), _mm256_loadu_ps(wq), a);
+                        }
+                    }
+                    _mm256_storeu_ps(op.add(cb), _mm256_min_ps(_mm256_max_ps(a, vlo), vhi));
+                    cb += 8;
+                }
+                for ch in cb..c {
+                    let mut a = *bp.add(ch);
+                    for ky in ylo..yhi {
+                        let iy = oy * g.sh + ky * g.dh - g.pt;
+                        for kx in xlo..xhi {
+                            let ix = ox * g.sw + kx * g.dw - g.pl;
+                            a += *xp.add((iy * g.iw + ix) * c + ch)
+                                * *wp.add((ky * g.kw + kx) * c + ch);
+                        }
+                    }
+                    *op.add(ch) = a.max(lo).min(hi);
+                }
+            }
+        }
+    }
+}
+
+/// Elementwise `f(a, b)` with `b` broadcast as planned.
+fn binary(a: &[f32], b: &[f32], bc: &Broadcast, out: &mut [f32], f: impl Fn(f32, f32) -> f32) {
+    match bc {
+        Broadcast::Same => {
+            for ((o, &p), &q) in out.iter_mut().zip(a).zip(b) {
+                *o = f(p, q);
+            }
+        }
+        Broadcast::Period(n) => {
+            for (oc, ac) in out.chunks_exact_mut(*n).zip(a.chunks_exact(*n)) {
+                for ((o, &p), &q) in oc.iter_mut().zip(ac).zip(b) {
+                    *o = f(p, q);
+                }
+            }
+        }
+        Broadcast::General { out: d, sa, sb } => {
+            let mut i = 0;
+            for i0 in 0..d[0] {
+                for i1 in 0..d[1] {
+                    for i2 in 0..d[2] {
+                        for i3 in 0..d[3] {
+                            let ia = i0 * sa[0] + i1 * sa[1] + i2 * sa[2] + i3 * sa[3];
+                            let ib = i0 * sb[0] + i1 * sb[1] + i2 * sb[2] + i3 * sb[3];
+                            out[i] = f(a[ia], b[ib]);
+                            i += 1;
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// `MAX_POOL_2D` / `AVERAGE_POOL_2D`: padded cells are ignored (the average divides by the
+/// number of valid cells, as TFLite's reference kernel does).
+fn pool(x: &[f32], is_max: bool, g: &Geom, act: Activation, out: &mut [f32]) {
+    let c = g.ic;
+    for oy in 0..g.oh {
+        let (ylo, yhi) = taps(oy, g.sh, 1, g.pt, g.kh, g.ih);
+        for ox in 0..g.ow {
+            let (xlo, xhi) = taps(ox, g.sw, 1, g.pl, g.kw, g.iw);
+            let o = &mut out[(oy * g.ow + ox) * c..][..c];
+            o.fill(if is_max { f32::NEG_INFINITY } else { 0.0 });
+            for ky in ylo..yhi {
+                let iy = oy * g.sh + ky - g.pt;
+                for kx in xlo..xhi {
+                    let ix = ox * g.sw + kx - g.pl;
+                    let xi = &x[(iy * g.iw + ix) * c..][..c];
+                    if is_max {
+                        for (ov, &xv) in o.iter_mut().zip(xi) {
+                            *ov = ov.max(xv);
+                        }
+                    } else {
+                        for (ov, &xv) in o.iter_mut().zip(xi) {
+                            *ov += xv;
+                        }
+                    }
+                }
+            }
+            let n = ((yhi - ylo) * (xhi - xlo)).max(1) as f32;
+            for v in o.iter_mut() {
+                *v = act.apply(if is_max { *v } else { *v / n });
+            }
+        }
+    }
+}
+
+/// `MEAN` over the flagged axes of a 4-D tensor, accumulated in f64 (exact enough that the
+/// order of summation does not matter at f32 precision).
+fn mean(x: &[f32], d: [usize; 4], reduce: [bool; 4], out: &mut [f32]) {
+    let mut sums = vec![0.0f64; out.len()];
+    let od: [usize; 4] = std::array::from_fn(|i| if reduce[i] { 1 } else { d[i] });
+    let mut i = 0;
+    for i0 in 0..d[0] {
+        for i1 in 0..d[1] {
+            for i2 in 0..d[2] {
+                for i3 in 0..d[3] {
+                    let idx = [i0, i1, i2, i3];
+                    let mut o = 0;
+                    for k in 0..4 {
+                        o = o * od[k] + if reduce[k] { 0 } else { idx[k] };
+                    }
+                    sums[o] += f64::from(x[i]);
+                    i += 1;
+                }
+            }
+        }
+    }
+    let n: usize = (0..4).filter(|&k| reduce[k]).map(|k| d[k]).product();
+    for (o, s) in out.iter_mut().zip(sums) {
+        *o = (s / n.max(1) as f64) as f32;
+    }
+}
+
+/// `PAD` with zeros.
+fn pad(x: &[f32], d: [usize; 4], before: [usize; 4], od: [usize; 4], out: &mut [f32]) {
+    out.fill(0.0);
+    let row = d[3];
+    for i0 in 0..d[0] {
+        for i1 in 0..d[1] {
+            for i2 in 0..d[2] {
+                let src = &x[((i0 * d[1] + i1) * d[2] + i2) * row..][..row];
+                let o = (((i0 + before[0]) * od[1] + i1 + before[1]) * od[2] + i2 + before[2])
+                    * od[3]
+                    + before[3];
+                out[o..o + row].copy_from_slice(src);
+            }
+        }
+    }
+}
+
+/// `RESIZE_BILINEAR` (TFLite reference: scale = in/out, or (in−1)/(out−1) with
+/// `align_corners`; source = (dst + ½)·scale − ½ with `half_pixel_centers`, else dst·scale;
+/// the low index is clamped at 0, the high one at size − 1).
+fn resize_bilinear(
+    x: &[f32],
+    (ih, iw, c): (usize, usize, usize),
+    (oh, ow): (usize, usize),
+    align: bool,
+    half: bool,
+    out: &mut [f32],
+) {
+    let scale = |i: usize, o: usize| {
+        if align && o > 1 {
+            (i - 1) as f32 / (o - 1) as f32
+        } else {
+            i as f32 / o as f32
+        }
+    };
+    let (sy, sx) = (scale(ih, oh), scale(iw, ow));
+    let src = |d: usize, s: f32, n: usize| -> (usize, usize, f32) {
+        let v = if half {
+            (d as f32 + 0.5) * s - 0.5
+        } else {
+            d as f32 * s
+        };
+        let lo_f = v.floor();
+        let lo = (lo_f.max(0.0) as usize).min(n - 1);
+        let hi = (v.ceil().max(0.0) as usize).min(n - 1);
+        (lo, hi, v - lo_f)
+    };
+    for oy in 0..oh {
+        let (y0, y1, fy) = src(oy, sy, ih);
+        for ox in 0..ow {
+            let (x0, x1, fx) = src(ox, sx, iw);
+            let o = &mut out[(oy * ow + ox) * c..][..c];
+            let p00 = &x[(y0 * iw + x0) * c..][..c];
+            let p01 = &x[(y0 * iw + x1) * c..][..c];
+            let p10 = &x[(y1 * iw + x0) * c..][..c];
+            let p11 = &x[(y1 * iw + x1) * c..][..c];
+            for k in 0..c {
+                o[k] = p00[k] * (1.0 - fy) * (1.0 - fx)
+                    + p01[k] * (1.0 - fy) * fx
+                    + p10[k] * fy * (1.0 - fx)
+                    + p11[k] * fy * fx;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn g(ih: usize, iw: usize, c: usize, k: usize, s: usize, same: bool) -> Geom {
+        let (oh, pt) = if same {
+            (
+                ih.div_ceil(s),
+                (((ih.div_ceil(s) - 1) * s + k).saturating_sub(ih)) / 2,
+            )
+        } else {
+            ((ih - k) / s + 1, 0)
+        };
+        let (ow, pl) = if same {
+            (
+                iw.div_ceil(s),
+                (((iw.div_ceil(s) - 1) * s + k).saturating_sub(iw)) / 2,
+            )
+        } else {
+            ((iw - k) / s + 1, 0)
+        };
+        Geom {
+            ih,
+            iw,
+            ic: c,
+            oh,
+            ow,
+            oc: c,
+            kh: k,
+            kw: k,
+            sh: s,
+            sw: s,
+            dh: 1,
+            dw: 1,
+            pt,
+            pl,
+        }
+    }
+
+    /// A 3×3 SAME depthwise convolution of a one-channel ramp against a hand computation,
+    /// including the zero padding at the borders; and the scalar kernel against the dispatcher.
+    #[test]
+    fn depthwise_same_padding() {
+        let x: Vec<f32> = (0..16).map(|v| v as f32).collect();
+        let w = [0.0, 1.0, 0.0, 1.0, 1.0, 1.0, 0.0, 1.0, 0.0]; // a plus-shaped sum
+        let geo = g(4, 4, 1, 3, 1, true);
+        let mut out = vec![0.0; 16];
+        depthwise(&x, &w, &[0.5], 1, &geo, Activation::None, &mut out);
+        // corner (0,0): 0 + 1 + 4 + 0.5
+        assert_eq!(out[0], 5.5);
+        // centre (1,1) = 5: 1 + 4 + 5 + 6 + 9 + 0.5
+        assert_eq!(out[5], 25.5);
+    }
+
+    /// The dispatched (AVX2+FMA where available) depthwise kernel against the scalar one on
+    /// 45 channels (a 32-block, an 8-block and a 5-channel tail), 5×5 stride 2 with padding.
+    /// FMA rounds once per tap instead of twice: |Δ| ≤ 25 taps · 2⁻²⁴ · Σ|x·w|; the bound used
+    /// is 25 · 1e-5 · (1 + |value|).
+    #[test]
+    fn depthwise_simd_matches_scalar() {
+        let c = 45;
+        let geo = Geom {
+            oc: c,
+            ic: c,
+            ..g(9, 11, c, 5, 2, true)
+        };
+        let x: Vec<f32> = (0..9 * 11 * c)
+            .map(|i| ((i * 7919 % 211) as f32 - 105.0) / 50.0)
+            .collect();
+        let w: Vec<f32> = (0..25 * c)
+            .map(|i| ((i * 104729 % 97) as f32 - 48.0) / 40.0)
+            .collect();
+        let bias: Vec<f32> = (0..c).map(|i| i as f32 * 0.01).collect();
+        let n = geo.oh * geo.ow * c;
+        let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
+        depthwise(&x, &w, &bias, 1, &geo, Activation::Relu6, &mut a);
+        depthwise1(&x, &w, &bias, &geo, Activation::Relu6, &mut b);
+        assert!(b.iter().any(|&v| v > 0.0 && v < 6.0));
+        for (p, q) in a.iter().zip(&b) {
+            assert!((p - q).abs() <= 25.0 * 1e-5 * (1.0 + q.abs()), "{p} vs {q}");
+        }
+    }
+
+    /// Max pool 2×2 stride 2 and a SAME pool on an odd size (the last window is cut).
+    #[test]
+    fn pools() {
+        let x: Vec<f32> = (0..9).map(|v| v as f32).collect();
+        let geo = g(3, 3, 1, 2, 2, true);
+        assert_eq!((geo.oh, geo.pt), (2, 0));
+        let mut out = vec![0.0; 4];
+        pool(&x, true, &geo, Activation::None, &mut out);
+        assert_eq!(out, [4.0, 5.0, 7.0, 8.0]);
+        pool(&x, false, &geo, Activation::None, &mut out);
+        assert_eq!(out, [2.0, 3.5, 6.5, 8.0]);
+    }
+
+    /// 2×2 → 4×4 bilinear with and without half-pixel centres (values worked out by hand from
+    /// the TFLite formulas).
+    #[test]
+    fn resize_bilinear_formulas() {
+        let x = [0.0, 1.0, 2.0, 3.0];
+        let mut out = vec![0.0; 16];
+        resize_bilinear(&x, (2, 2, 1), (4, 4), false, false, &mut out);
+        // row 0: src x = 0, 0.5, 1, 1.5 → 0, 0.5, 1, 1 (clamped)
+        assert_eq!(&out[..4], &[0.0, 0.5, 1.0, 1.0]);
+        resize_bilinear(&x, (2, 2, 1), (4, 4), false, true, &mut out);
+        // half pixel: src x = -0.25, 0.25, 0.75, 1.25 → lo clamps to 0 with frac from floor
+        assert_eq!(&out[..4], &[0.0, 0.25, 0.75, 1.0]);
+    }
+
+    #[test]
+    fn mean_and_pad() {
+        let x: Vec<f32> = (0..12).map(|v| v as f32).collect(); // [1, 2, 3, 2]
+        let mut out = vec![0.0; 2];
+        mean(&x, [1, 2, 3, 2], [false, true, true, false], &mut out);
+        assert_eq!(out, [5.0, 6.0]);
+        let mut p = vec![0.0; 2 * 3 * 4];
+        pad(&x, [1, 2, 3, 2], [0, 0, 0, 1], [1, 2, 3, 4], &mut p);
+        assert_eq!(&p[..8], &[0.0, 0.0, 1.0, 0.0, 0.0, 2.0, 3.0, 0.0]);
+    }
+}

@@ -1,0 +1,197 @@
+//! FAST-9 corner detector (Rosten & Drummond 2006, "Machine learning for high-speed corner
+//! detection"), reproducing `cv::FAST` with `TYPE_9_16`: a pixel is a corner when 9 contiguous
+//! pixels of the 16-pixel Bresenham circle of radius 3 are all brighter than `centre + t` or all
+//! darker than `centre - t`; its score is OpenCV's `cornerScore<16>` and non-maximum suppression
+//! keeps corners whose score is strictly greater than all 8 neighbours' (OpenCV `fast.cpp`).
+//!
+//! The work is split into fixed bands of [`BAND_ROWS`] rows run with rayon, so the output does
+//! not depend on the thread count; each row uses the AVX2 kernel when the CPU has it (probed
+//! once) and the scalar reference otherwise.
+
+pub(crate) mod kernels;
+
+use std::sync::OnceLock;
+
+use rayon::prelude::*;
+use stereotype_core::{Image, ImageView, Size};
+
+use crate::{FeaturesError, KeyPoint};
+
+/// Rows per parallel task. 32 rows of a 1920-wide image is ~60 kB of source: large enough that
+/// task overhead is negligible, small enough to balance two to sixteen threads.
+pub const BAND_ROWS: usize = 32;
+
+/// Parameters of [`FastDetector`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FastParams {
+    /// Intensity threshold `t` (OpenCV `FastFeatureDetector::create` default: 10).
+    pub threshold: u8,
+    /// Non-maximum suppression over 3×3 (OpenCV default: true).
+    pub nonmax: bool,
+}
+
+impl Default for FastParams {
+    fn default() -> Self {
+        // cv::FastFeatureDetector::create(threshold = 10, nonmaxSuppression = true, TYPE_9_16)
+        Self {
+            threshold: 10,
+            nonmax: true,
+        }
+    }
+}
+
+impl FastParams {
+    /// Checks the parameters. Every `u8` threshold is valid; kept for a uniform API.
+    ///
+    /// # Errors
+    /// Never at present.
+    pub fn validate(&self) -> Result<(), FeaturesError> {
+        Ok(())
+    }
+}
+
+/// Which row kernel runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FastKernel {
+    /// The scalar reference.
+    Scalar,
+    /// AVX2 when the CPU has it, else scalar.
+    Auto,
+}
+
+fn have_avx2() -> bool {
+    static F: OnceLock<bool> = OnceLock::new();
+    *F.get_or_init(|| {
+        #[cfg(target_arch = "x86_64")]
+        {
+            std::is_x86_feature_detected!("avx2")
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            false
+        }
+    })
+}
+
+/// FAST-9 detector owning its score buffer (reused across frames of one size).
+#[derive(Debug)]
+pub struct FastDetector {
+    params: FastParams,
+    scores: Image<u8>,
+    kernel: FastKernel,
+}
+
+impl FastDetector {
+    /// A detector for `params`.
+    ///
+    /// # Errors
+    /// [`FeaturesError::InvalidParam`] from [`FastParams::validate`].
+    pub fn new(params: FastParams) -> Result<Self, FeaturesError> {
+        params.validate()?;
+        Ok(Self {
+            params,
+            scores: Image::new(0, 0),
+            kernel: FastKernel::Auto,
+        })
+    }
+
+    /// Selects the row kernel (tests and benches compare them).
+    pub fn set_kernel(&mut self, kernel: FastKernel) {
+        self.kernel = kernel;
+    }
+
+    /// The parameters.
+    #[must_use]
+    pub fn params(&self) -> FastParams {
+        self.params
+    }
+
+    /// Detects corners, in row-major order (as OpenCV), `size = 7`, `response = score`.
+    /// Images smaller than 7×7 give no corners.
+    pub fn detect(&mut self, img: &ImageView<'_, u8>) -> Vec<KeyPoint> {
+        let mut out = Vec::new();
+        self.detect_into(img, &mut out);
+        out
+    }
+
+    /// [`Self::detect`] into a caller's vector (cleared first).
+    pub fn detect_into(&mut self, img: &ImageView<'_, u8>, out: &mut Vec<KeyPoint>) {
+        out.clear();
+        let (w, h) = (img.width(), img.height());
+        if w < 7 || h < 7 {
+            return;
+        }
+        if self.scores.size() != Size::new(w, h) {
+            self.scores = Image::new(w, h);
+        }
+        let t = self.params.threshold;
+        let simd = self.kernel == FastKernel::Auto && have_avx2();
+        self.scores
+            .par_row_bands_mut(BAND_ROWS)
+            .for_each(|(y0, mut band)| {
+                for r in 0..band.height() {
+                    let y = y0 + r;
+                    let row = band.row_mut(r);
+                    if y < 3 || y + 3 >= h {
+                        row.fill(0);
+                        continue;
+                    }
+                    let rows: [&[u8]; 7] = std::array::from_fn(|i| img.row(y + i - 3));
+                    #[cfg(target_arch = "x86_64")]
+                    if simd {
+                        // SAFETY: AVX2 support was probed at runtime (have_avx2).
+                        unsafe { kernels::score_row_avx2(&rows, t, row) };
+                        continue;
+                    }
+                    let _ = simd;
+                    kernels::score_row_scalar(&rows, t, row);
+                }
+            });
+        let scores = &self.scores;
+        let nonmax = self.params.nonmax;
+        let nb = h.div_ceil(BAND_ROWS);
+        let bands: Vec<Vec<KeyPoint>> = (0..nb)
+            .into_par_iter()
+            .map(|b| {
+                let mut v = Vec::new();
+                let y_start = (b * BAND_ROWS).max(3);
+                let y_end = ((b + 1) * BAND_ROWS).min(h - 3);
+                for y in y_start..y_end {
+                    let c = scores.row(y);
+                    let (u, d) = (scores.row(y - 1), scores.row(y + 1));
+                    for x in 3..w - 3 {
+                        let s = c[x];
+                        if s == 0 {
+                            continue;
+                        }
+                        if nonmax {
+                            let keep = s > c[x - 1]
+                                && s > c[x + 1]
+                                && s > u[x - 1]
+                                && s > u[x]
+                                && s > u[x + 1]
+                                && s > d[x - 1]
+                                && s > d[x]
+                                && s > d[x + 1];
+                            if !keep {
+                                continue;
+                            }
+                        }
+                        v.push(KeyPoint {
+                            x: x as f32,
+                            y: y as f32,
+                            size: 7.0,
+                            angle_deg: None,
+                            response: f32::from(s),
+                            octave: 0,
+                        });
+                    }
+                }
+                v
+            })
+            .collect();
+        for b in bands {
+            out.extend(b);
+        }
+    }
+}

@@ -1,0 +1,358 @@
+//! ORB: oriented FAST and rotated BRIEF (Rublee, Rabaud, Konolige & Bradski, ICCV 2011), after
+//! OpenCV's `orb.cpp` in structure: an image pyramid (factor 1.2, 8 levels), a per-level quota
+//! of features in geometric progression, FAST-9 on each level, the best `2·quota` by FAST score
+//! re-ranked by the Harris measure (7×7, k = 0.04), orientation by the intensity centroid of the
+//! disc of radius 15, and steered 256-bit BRIEF on the level smoothed by a 7×7 Gaussian (σ = 2).
+//!
+//! Differences from OpenCV, on purpose: the BRIEF pattern is our own Gaussian pattern
+//! ([`crate::brief::Pattern::gaussian`]), not OpenCV's learned table; levels are processed in
+//! parallel with rayon (the output order is by level, then by rank, for any thread count).
+
+use rayon::prelude::*;
+use stereotype_core::{Image, ImageView};
+
+use crate::brief::{self, Descriptor, Pattern};
+use crate::{FastDetector, FastParams, FeaturesError, KeyPoint};
+
+/// Parameters of [`Orb`] (defaults: OpenCV `ORB::create`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OrbParams {
+    /// Features to keep over all levels (OpenCV default 500).
+    pub n_features: usize,
+    /// Pyramid decimation ratio, > 1 (OpenCV default 1.2).
+    pub scale_factor: f32,
+    /// Pyramid levels, 1..=32 (OpenCV default 8).
+    pub n_levels: usize,
+    /// Border (px, per level) where no feature is detected (OpenCV default 31).
+    pub edge_threshold: usize,
+    /// FAST threshold (OpenCV default 20).
+    pub fast_threshold: u8,
+    /// Harris `k` (OpenCV `HARRIS_K` 0.04).
+    pub harris_k: f32,
+    /// Refine each keypoint to sub-pixel precision by a parabola through the Harris measure at
+    /// its 3×3 neighbours (not in OpenCV, which reports integer level coordinates). Off by
+    /// default: on graf1 → graf3 it did not reduce the match error (≈ 1 px RMS at level 0,
+    /// dominated by the viewpoint change, not by quantisation).
+    pub subpixel: bool,
+}
+
+impl Default for OrbParams {
+    fn default() -> Self {
+        // cv::ORB::create(nfeatures=500, scaleFactor=1.2f, nlevels=8, edgeThreshold=31,
+        // firstLevel=0, WTA_K=2, HARRIS_SCORE, patchSize=31, fastThreshold=20)
+        Self {
+            n_features: 500,
+            scale_factor: 1.2,
+            n_levels: 8,
+            edge_threshold: 31,
+            fast_threshold: 20,
+            harris_k: 0.04,
+            subpixel: false,
+        }
+    }
+}
+
+impl OrbParams {
+    /// Checks every range.
+    ///
+    /// # Errors
+    /// [`FeaturesError::InvalidParam`] naming the field.
+    pub fn validate(&self) -> Result<(), FeaturesError> {
+        let bad = |name, got: String, expected| {
+            Err(FeaturesError::InvalidParam {
+                name,
+                got,
+                expected,
+            })
+        };
+        if self.n_features == 0 {
+            return bad("n_features", "0".into(), ">= 1");
+        }
+        if !(self.scale_factor > 1.0 && self.scale_factor <= 4.0) {
+            return bad("scale_factor", self.scale_factor.to_string(), "in (1, 4]");
+        }
+        if !(1..=32).contains(&self.n_levels) {
+            return bad("n_levels", self.n_levels.to_string(), "in 1..=32");
+        }
+        if self.edge_threshold < 17 {
+            // The steered pattern reaches 15 px plus rounding; Harris needs 4.
+            return bad("edge_threshold", self.edge_threshold.to_string(), ">= 17");
+        }
+        if !self.harris_k.is_finite() {
+            return bad("harris_k", self.harris_k.to_string(), "finite");
+        }
+        Ok(())
+    }
+
+    /// Features wanted per level: `n · (1 − f) / (1 − f^L) · f^l` with `f = 1/scale`, rounded,
+    /// the last level taking the remainder (OpenCV `ORB_Impl::detectAndCompute`).
+    #[must_use]
+    pub fn level_quotas(&self) -> Vec<usize> {
+        let f = 1.0 / f64::from(self.scale_factor);
+        let l = self.n_levels;
+        let mut per = self.n_features as f64 * (1.0 - f) / (1.0 - f.powi(l as i32));
+        let mut out = Vec::with_capacity(l);
+        let mut sum = 0usize;
+        for _ in 0..l.saturating_sub(1) {
+            let q = per.round() as usize;
+            out.push(q);
+            sum += q;
+            per *= f;
+        }
+        out.push(self.n_features.saturating_sub(sum));
+        out
+    }
+}
+
+/// ORB detector + descriptor extractor. Holds the pattern and the disc table; reuse it.
+#[derive(Debug)]
+pub struct Orb {
+    params: OrbParams,
+    pattern: Pattern,
+    /// Half-widths of the orientation disc per row offset 0..=15.
+    umax: [i32; 16],
+}
+
+/// Half patch size (OpenCV `patchSize / 2` with patchSize 31).
+const HALF_PATCH: i32 = 15;
+
+impl Orb {
+    /// An extractor for `params`.
+    ///
+    /// # Errors
+    /// From [`OrbParams::validate`].
+    pub fn new(params: OrbParams) -> Result<Self, FeaturesError> {
+        params.validate()?;
+        let mut umax = [0i32; 16];
+        for (v, u) in umax.iter_mut().enumerate() {
+            let r2 = f64::from(HALF_PATCH * HALF_PATCH) - (v * v) as f64;
+            *u = r2.sqrt().round() as i32;
+        }
+        Ok(Self {
+            params,
+            pattern: Pattern::gaussian(),
+            umax,
+        })
+    }
+
+    /// The parameters.
+    #[must_use]
+    pub fn params(&self) -> OrbParams {
+        self.params
+    }
+
+    /// Detects keypoints and computes their descriptors. Keypoints are in full-resolution
+    /// coordinates; `descriptors[i]` belongs to `keypoints[i]`. An image too small for any
+    /// level gives no features.
+    pub fn detect_and_compute(
+        &mut self,
+        img: &ImageView<'_, u8>,
+    ) -> (Vec<KeyPoint>, Vec<Descriptor>) {
+        let p = self.params;
+        let quotas = p.level_quotas();
+        // Pyramid sizes: round(size / scale^l).
+        let mut levels: Vec<Image<u8>> = Vec::with_capacity(p.n_levels);
+        let mut scales = Vec::with_capacity(p.n_levels);
+        let (w0, h0) = (img.width(), img.height());
+        for l in 0..p.n_levels {
+            let s = f64::from(p.scale_factor).powi(l as i32);
+            let (w, h) = (
+                (w0 as f64 / s).round() as usize,
+                (h0 as f64 / s).round() as usize,
+            );
+            if w <= 2 * p.edge_threshold || h <= 2 * p.edge_threshold {
+                break;
+            }
+            let lvl = if l == 0 {
+                img.to_image()
+            } else {
+                crate::imgops::resize_bilinear(&levels[l - 1].view(), w, h)
+            };
+            levels.push(lvl);
+            scales.push((w0 as f32 / w as f32, h0 as f32 / h as f32));
+        }
+        let this = &*self;
+        let per_level: Vec<(Vec<KeyPoint>, Vec<Descriptor>)> = levels
+            .par_iter()
+            .enumerate()
+            .map(|(l, lvl)| this.level_features(&lvl.view(), l, scales[l], quotas[l]))
+            .collect();
+        let mut kps = Vec::new();
+        let mut desc = Vec::new();
+        for (k, d) in per_level {
+            kps.extend(k);
+            desc.extend(d);
+        }
+        (kps, desc)
+    }
+
+    fn level_features(
+        &self,
+        lvl: &ImageView<'_, u8>,
+        level: usize,
+        (sx, sy): (f32, f32),
+        quota: usize,
+    ) -> (Vec<KeyPoint>, Vec<Descriptor>) {
+        let p = self.params;
+        if quota == 0 {
+            return (Vec::new(), Vec::new());
+        }
+        let Ok(mut fast) = FastDetector::new(FastParams {
+            threshold: p.fast_threshold,
+            nonmax: true,
+        }) else {
+            return (Vec::new(), Vec::new());
+        };
+        let (w, h) = (lvl.width(), lvl.height());
+        let e = p.edge_threshold as f32;
+        let mut kps: Vec<KeyPoint> = fast
+            .detect(lvl)
+            .into_iter()
+            .filter(|k| k.x >= e && k.y >= e && k.x < w as f32 - e && k.y < h as f32 - e)
+            .collect();
+        crate::retain_best(&mut kps, 2 * quota);
+        for k in &mut kps {
+            k.response = harris(lvl, k.x as usize, k.y as usize, p.harris_k);
+        }
+        crate::retain_best(&mut kps, quota);
+        let smooth = crate::imgops::gaussian7(lvl);
+        let mut desc = Vec::with_capacity(kps.len());
+        for k in &mut kps {
+            let (x, y) = (k.x as usize, k.y as usize);
+            let angle = self.ic_angle(lvl, x, y);
+            desc.push(brief::describe_at(
+                &smooth.view(),
+                &self.pattern,
+                x,
+                y,
+                angle,
+            ));
+            let mut deg = angle.to_degrees();
+            if deg < 0.0 {
+                deg += 360.0;
+            }
+            if deg >= 360.0 {
+                deg -= 360.0;
+            }
+            k.angle_deg = Some(deg);
+            k.octave = level as u8;
+            k.size = 31.0 * sx;
+            let (mut fx, mut fy) = (k.x, k.y);
+            if p.subpixel {
+                let hr = |xx: usize, yy: usize| harris(lvl, xx, yy, p.harris_k);
+                let c = k.response;
+                let off = |m: f32, pl: f32| {
+                    let den = m + pl - 2.0 * c;
+                    if den < 0.0 {
+                        (0.5 * (m - pl) / den).clamp(-0.5, 0.5)
+                    } else {
+                        0.0
+                    }
+                };
+                fx += off(hr(x - 1, y), hr(x + 1, y));
+                fy += off(hr(x, y - 1), hr(x, y + 1));
+            }
+            // Level pixel centres map to full resolution as resize's inverse:
+            // x0 = (x + 0.5)·s − 0.5 (OpenCV reports x·s, biased by (s − 1)/2).
+            k.x = (fx + 0.5) * sx - 0.5;
+            k.y = (fy + 0.5) * sy - 0.5;
+        }
+        (kps, desc)
+    }
+
+    /// Intensity-centroid orientation `atan2(m01, m10)` over the disc of radius 15 (radians).
+    fn ic_angle(&self, img: &ImageView<'_, u8>, x: usize, y: usize) -> f32 {
+        let (mut m01, mut m10) = (0i64, 0i64);
+        for v in -HALF_PATCH..=HALF_PATCH {
+            let row = img.row((y as i32 + v) as usize);
+            let u = self.umax[v.unsigned_abs() as usize];
+            let mut sum_row = 0i64;
+            for du in -u..=u {
+                let val = i64::from(row[(x as i32 + du) as usize]);
+                m10 += i64::from(du) * val;
+                sum_row += val;
+            }
+            m01 += i64::from(v) * sum_row;
+        }
+        (m01 as f32).atan2(m10 as f32)
+    }
+}
+
+/// Harris measure `det − k·tr²` of the Sobel structure tensor summed over the 7×7 block centred
+/// on `(x, y)` (OpenCV `HarrisResponses`, normalised the same way).
+fn harris(img: &ImageView<'_, u8>, x: usize, y: usize, k: f32) -> f32 {
+    let (mut a, mut b, mut c) = (0i64, 0i64, 0i64);
+    for yy in y - 3..=y + 3 {
+        let (u, m, d) = (img.row(yy - 1), img.row(yy), img.row(yy + 1));
+        for xx in x - 3..=x + 3 {
+            let g = |r: &[u8], i: usize| i32::from(r[i]);
+            let ix = (g(m, xx + 1) - g(m, xx - 1)) * 2
+                + (g(u, xx + 1) - g(u, xx - 1))
+                + (g(d, xx + 1) - g(d, xx - 1));
+            let iy = (g(d, xx) - g(u, xx)) * 2
+                + (g(d, xx - 1) - g(u, xx - 1))
+                + (g(d, xx + 1) - g(u, xx + 1));
+            a += i64::from(ix * ix);
+            b += i64::from(iy * iy);
+            c += i64::from(ix * iy);
+        }
+    }
+    let scale = 1.0 / (4.0 * 7.0 * 255.0);
+    let s4 = scale * scale * scale * scale;
+    let (a, b, c) = (a as f64, b as f64, c as f64);
+    ((a * b - c * c - f64::from(k) * (a + b) * (a + b)) * s4) as f32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quotas_sum_to_n_and_decrease() {
+        let p = OrbParams {
+            n_features: 2000,
+            ..Default::default()
+        };
+        let q = p.level_quotas();
+        assert_eq!(q.len(), 8);
+        assert_eq!(q.iter().sum::<usize>(), 2000);
+        // OpenCV: 2000·(1−1/1.2)/(1−1.2^−8) = 434.35 → 434 on level 0.
+        assert_eq!(q[0], 434);
+        assert!(q.windows(2).take(6).all(|w| w[0] >= w[1]));
+    }
+
+    #[test]
+    fn invalid_params_are_rejected() {
+        for p in [
+            OrbParams {
+                scale_factor: 1.0,
+                ..Default::default()
+            },
+            OrbParams {
+                n_levels: 0,
+                ..Default::default()
+            },
+            OrbParams {
+                n_features: 0,
+                ..Default::default()
+            },
+            OrbParams {
+                edge_threshold: 3,
+                ..Default::default()
+            },
+        ] {
+            assert!(Orb::new(p).is_err(), "{p:?}");
+        }
+    }
+
+    /// The centroid of a patch brighter on its +x side points along +x (0°), on +y at 90°.
+    #[test]
+    fn orientation_follows_brightness_gradient() -> Result<(), FeaturesError> {
+        let orb = Orb::new(OrbParams::default())?;
+        let gx = Image::<u8>::from_fn(41, 41, |x, _| (x * 5) as u8);
+        let gy = Image::<u8>::from_fn(41, 41, |_, y| (y * 5) as u8);
+        assert!(orb.ic_angle(&gx.view(), 20, 20).abs() < 1e-3);
+        assert!((orb.ic_angle(&gy.view(), 20, 20) - std::f32::consts::FRAC_PI_2).abs() < 1e-3);
+        Ok(())
+    }
+}

@@ -1,0 +1,30 @@
+//! Multi-view geometry for Stereotype.
+//!
+//! Conventions (DESIGN.md, STYLE.md §3.7): poses are named `a_from_b` and map points expressed in
+//! frame `b` into frame `a`; rotations use the Rodrigues (axis × angle) vector for minimal
+//! parametrisation; all routines work in `f64`.
+//!
+//! Modules:
+//! - [`error`] holds [`GeomError`].
+//! - `rotation`: Rodrigues / so(3) exp and log with Jacobians.
+//! - `pose`: rigid `Pose` (compose, inverse, transform).
+//! - `homography`: normalised DLT and nonlinear refinement.
+//! - `lm`: a generic dense Levenberg–Marquardt solver.
+//!
+//! Robust estimation (RANSAC, fundamental/essential matrices, PnP, triangulation, planes, rigid
+//! alignment) lives in further modules of this crate.
+
+pub mod error;
+pub mod fundamental;
+pub mod homography;
+pub mod lm;
+pub mod plane;
+pub mod pose;
+pub mod ransac;
+pub mod rigid;
+pub mod robust_homography;
+pub mod rotation;
+pub mod triangulate;
+
+pub use error::GeomError;
+pub use pose::Pose;

@@ -1,0 +1,164 @@
+//! Block matching against exact ground truth (`testkit::slanted_pair`: a textured plane with
+//! disparity `a + b·x`, known to float precision) and against validation rules.
+//!
+//! Tolerances: on a textured fronto-parallel-ish plane SAD matching is unbiased up to the
+//! window's slant; with parabola sub-pixel the median error is far below 0.25 px and nearly all
+//! valid pixels are within 1 px (a wrong match would be off by several px).
+use super::*;
+use stereotype_testkit::slanted_pair;
+
+fn run(p: BlockMatchParams, l: &Image<u8>, r: &Image<u8>) -> Image<f32> {
+    BlockMatcher::new(p)
+        .unwrap()
+        .compute_alloc(&l.view(), &r.view())
+        .unwrap()
+}
+
+pub(crate) fn errors(d: &Image<f32>, gt: &Image<f32>) -> (usize, usize, f32) {
+    let mut errs = Vec::new();
+    let mut within1 = 0;
+    for y in 0..d.height() {
+        for x in 0..d.width() {
+            let v = *d.get(x, y).unwrap();
+            if v.is_finite() {
+                let e = (v - gt.get(x, y).unwrap()).abs();
+                within1 += usize::from(e <= 1.0);
+                errs.push(e);
+            }
+        }
+    }
+    errs.sort_by(f32::total_cmp);
+    let med = errs.get(errs.len() / 2).copied().unwrap_or(f32::INFINITY);
+    (errs.len(), within1, med)
+}
+
+#[test]
+fn slanted_plane_is_recovered() {
+    let (l, r, gt) = slanted_pair(160, 96, 12.0, 0.05, 11);
+    let d = run(
+        BlockMatchParams {
+            num_disparities: 32,
+            block_size: 9,
+            ..Default::default()
+        },
+        &l,
+        &r,
+    );
+    let (n, ok, med) = errors(&d, &gt);
+    // Valid region: x in [31 + 4, 160 − 4), y in [4, 92): 121 × 88 pixels.
+    assert!(n > 121 * 88 * 9 / 10, "density {n}");
+    assert!(ok as f64 >= 0.99 * n as f64, "{ok} of {n} within 1 px");
+    assert!(med < 0.25, "median error {med}");
+    // Outside the valid region nothing is output.
+    assert!(d.get(10, 50).unwrap().is_nan());
+    assert!(d.get(100, 1).unwrap().is_nan());
+}
+
+#[test]
+fn isa_levels_and_thread_counts_agree() {
+    let (l, r, _) = slanted_pair(200, 150, 20.0, 0.03, 5);
+    for pf in [Prefilter::XSobel, Prefilter::NormalizedResponse { size: 9 }] {
+        let p = BlockMatchParams {
+            num_disparities: 48,
+            block_size: 11,
+            prefilter: pf,
+            lr_max_diff: Some(1),
+            speckle_window_size: 20,
+            speckle_range_px: 1.0,
+            ..Default::default()
+        };
+        let want = BlockMatcher::new(p)
+            .unwrap()
+            .with_isa(Isa::Scalar)
+            .unwrap()
+            .compute_alloc(&l.view(), &r.view())
+            .unwrap();
+        for isa in Isa::available() {
+            let mut m = BlockMatcher::new(p).unwrap().with_isa(isa).unwrap();
+            let got = m.compute_alloc(&l.view(), &r.view()).unwrap();
+            assert_eq!(bits(&got), bits(&want), "{isa:?}");
+        }
+        let mut outs = Vec::new();
+        for threads in [1, 2] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            outs.push(pool.install(|| run(p, &l, &r)));
+        }
+        assert_eq!(bits(&outs[0]), bits(&outs[1]));
+    }
+}
+
+#[test]
+fn large_window_uses_32_bit_lanes_and_still_matches() {
+    let (l, r, gt) = slanted_pair(200, 120, 10.0, 0.0, 2);
+    // 31² · 62 > 65535: the u32 path.
+    let d = run(
+        BlockMatchParams {
+            num_disparities: 16,
+            block_size: 31,
+            texture_threshold: 0,
+            ..Default::default()
+        },
+        &l,
+        &r,
+    );
+    let (n, ok, _) = errors(&d, &gt);
+    assert!(n > 1000 && ok as f64 >= 0.99 * n as f64, "{ok}/{n}");
+}
+
+pub(crate) fn bits(d: &Image<f32>) -> Vec<u32> {
+    d.rows().flatten().map(|v| v.to_bits()).collect()
+}
+
+#[test]
+fn bad_parameters_are_named() {
+    let e = |p: BlockMatchParams| p.validate().unwrap_err().to_string();
+    assert!(
+        e(BlockMatchParams {
+            block_size: 8,
+            ..Default::default()
+        })
+        .contains("block_size = 8")
+    );
+    assert!(
+        e(BlockMatchParams {
+            block_size: 3,
+            ..Default::default()
+        })
+        .contains("5..=255")
+    );
+    assert!(
+        e(BlockMatchParams {
+            num_disparities: 20,
+            ..Default::default()
+        })
+        .contains("num_disparities")
+    );
+    assert!(
+        e(BlockMatchParams {
+            prefilter_cap: 0,
+            ..Default::default()
+        })
+        .contains("prefilter_cap")
+    );
+    let (l, r, _) = slanted_pair(60, 40, 5.0, 0.0, 1);
+    let mut bm = BlockMatcher::new(BlockMatchParams {
+        num_disparities: 64,
+        ..Default::default()
+    })
+    .unwrap();
+    let err = bm.compute_alloc(&l.view(), &r.view()).unwrap_err();
+    assert!(
+        matches!(err, StereoError::RangeWiderThanImage { .. }),
+        "{err}"
+    );
+    let small = Image::<u8>::new(50, 40);
+    let err = bm.compute_alloc(&l.view(), &small.view()).unwrap_err();
+    assert!(
+        err.to_string()
+            .contains("a rectified pair must have one size"),
+        "{err}"
+    );
+}

@@ -1,0 +1,83 @@
+//! Run-time CPU probing (once) and the multiversioning macro for hot kernels.
+//!
+//! Every kernel is written once as safe, bounds-checked Rust in an `#[inline(always)]` body;
+//! `kernels!` instantiates it three times: a baseline (`_scalar`, the oracle), an SSE4.1 and
+//! an AVX2 build (`#[target_feature]`, so LLVM vectorises the same loops with wider lanes), and a
+//! dispatcher that picks one from the [`Isa`] probed at run time. Because the source is shared,
+//! integer outputs are identical by construction; the tests still compare them.
+
+use std::sync::OnceLock;
+
+/// The instruction-set level a kernel runs with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Isa {
+    /// Baseline target features only (the reference).
+    Scalar,
+    /// SSE4.1 (128-bit lanes).
+    Sse41,
+    /// AVX2 (256-bit lanes).
+    Avx2,
+}
+
+impl Isa {
+    /// The levels this CPU supports, best last.
+    #[must_use]
+    pub fn available() -> Vec<Isa> {
+        let mut v = vec![Isa::Scalar];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::is_x86_feature_detected!("sse4.1") {
+                v.push(Isa::Sse41);
+            }
+            if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("popcnt") {
+                v.push(Isa::Avx2);
+            }
+        }
+        v
+    }
+}
+
+/// The best level of this CPU, probed once.
+#[must_use]
+pub fn isa() -> Isa {
+    static ISA: OnceLock<Isa> = OnceLock::new();
+    *ISA.get_or_init(|| Isa::available().last().copied().unwrap_or(Isa::Scalar))
+}
+
+/// Instantiates an `#[inline(always)]` kernel body as `_scalar`, `_sse41`, `_avx2` and a
+/// dispatcher taking an `Isa` first.
+macro_rules! kernels {
+    ($imp:ident => $scalar:ident, $sse:ident, $avx:ident, $disp:ident; ($($a:ident: $t:ty),* $(,)?) $(-> $r:ty)?) => {
+        #[allow(clippy::too_many_arguments, dead_code)]
+        pub(crate) fn $scalar($($a: $t),*) $(-> $r)? { $imp($($a),*) }
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "sse4.1")]
+        #[allow(clippy::too_many_arguments, dead_code)]
+        pub(crate) unsafe fn $sse($($a: $t),*) $(-> $r)? { $imp($($a),*) }
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2,popcnt")]
+        #[allow(clippy::too_many_arguments, dead_code)]
+        pub(crate) unsafe fn $avx($($a: $t),*) $(-> $r)? { $imp($($a),*) }
+        #[allow(clippy::too_many_arguments)]
+        pub(crate) fn $disp(isa: $crate::cpu::Isa, $($a: $t),*) $(-> $r)? {
+            #[cfg(target_arch = "x86_64")]
+            match isa {
+                $crate::cpu::Isa::Avx2 => {
+                    // SAFETY: an `Isa::Avx2` value is only handed out by `Isa::available`/`isa`
+                    // after `is_x86_feature_detected!("avx2")` and `("popcnt")` returned true; the
+                    // body is safe, bounds-checked Rust, so the CPU feature is the only requirement.
+                    return unsafe { $avx($($a),*) };
+                }
+                $crate::cpu::Isa::Sse41 => {
+                    // SAFETY: as above, `Isa::Sse41` is only produced after probing "sse4.1".
+                    return unsafe { $sse($($a),*) };
+                }
+                $crate::cpu::Isa::Scalar => {}
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            let _ = isa;
+            $scalar($($a),*)
+        }
+    };
+}
+pub(crate) use kernels;
