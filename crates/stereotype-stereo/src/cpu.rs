@@ -45,7 +45,9 @@ pub fn isa() -> Isa {
 }
 
 /// Instantiates an `#[inline(always)]` kernel body as `_scalar`, `_sse41`, `_avx2` and a
-/// dispatcher taking an `Isa` first.
+/// dispatcher taking an `Isa` first. The `_sse41` / `_avx2` functions are `unsafe` only because
+/// of `#[target_feature]`: a caller must know the CPU has those features (the dispatcher checks
+/// the `Isa` it is given, which comes from [`isa`]).
 macro_rules! kernels {
     ($imp:ident => $scalar:ident, $sse:ident, $avx:ident, $disp:ident; ($($a:ident: $t:ty),* $(,)?) $(-> $r:ty)?) => {
         #[allow(clippy::too_many_arguments, dead_code)]

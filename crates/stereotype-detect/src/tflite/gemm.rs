@@ -103,6 +103,9 @@ pub(crate) fn gemm_scalar(
 /// Bytes of `A` rows kept hot while one panel of `B` sweeps over them (half of a 1 MiB L2).
 const A_BLOCK_BYTES: usize = 512 * 1024;
 
+///
+/// # Safety
+/// The caller must have checked at run time that the CPU has AVX2 and FMA.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn gemm_avx2(a: &[f32], lda: usize, m: usize, b: &PackedB, act: Activation, c: &mut [f32]) {
@@ -137,6 +140,9 @@ unsafe fn gemm_avx2(a: &[f32], lda: usize, m: usize, b: &PackedB, act: Activatio
 }
 
 /// Rows `i0..i0+R` of `C`, columns of panel `p`.
+///
+/// # Safety
+/// The caller must have checked at run time that the CPU has AVX2 and FMA.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[inline]

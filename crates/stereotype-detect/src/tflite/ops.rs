@@ -255,6 +255,9 @@ fn depthwise1(x: &[f32], w: &[f32], bias: &[f32], g: &Geom, act: Activation, out
 /// The AVX2+FMA depthwise kernel (multiplier 1): per output pixel, channels in blocks of 32
 /// and 8 held in registers across the filter taps; a scalar tail for `c % 8`. Differs from
 /// the scalar kernel by FMA rounding only.
+///
+/// # Safety
+/// The caller must have checked at run time that the CPU has AVX2 and FMA.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn depthwise1_avx2(
