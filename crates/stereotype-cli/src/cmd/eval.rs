@@ -1,6 +1,6 @@
 //! `stereotype eval …`: accuracy evaluations, one subcommand each.
 
-use crate::cmd::eval_stereo;
+use crate::cmd::{eval_stereo, eval_typing};
 
 /// Evaluate against ground truth.
 #[derive(Debug, clap::Args)]
@@ -13,11 +13,14 @@ pub struct Args {
 enum What {
     /// Stereo matching on scenes with ground-truth disparity.
     Stereo(eval_stereo::Args),
+    /// Key events against a recording's ground truth (DESIGN.md §4 typing metrics).
+    Typing(eval_typing::Args),
 }
 
 /// Runs `stereotype eval`.
 pub fn run(a: Args) -> anyhow::Result<()> {
     match a.what {
         What::Stereo(s) => eval_stereo::run(s),
+        What::Typing(t) => eval_typing::run(t),
     }
 }

@@ -7,6 +7,7 @@ pub mod detect;
 pub mod disparity;
 pub mod eval;
 pub mod eval_stereo;
+pub mod eval_typing;
 pub mod find_object;
 pub mod hands;
 pub mod info;

@@ -1,0 +1,87 @@
+//! `stereotype eval typing` end to end on a hand-written recording (truth.json in the
+//! simulator's format, layout.json from the built-in layout): every number below is worked out
+//! by hand from the events written here.
+
+use std::process::Command;
+
+fn event(kind: &str, t_ms: f64, frame: usize, code: &str) -> String {
+    format!(
+        r#"{{"t_ms":{t_ms},"frame":{frame},"type":"{kind}","code":"{code}","label":"","finger":"L2","pos_mm":[0,0],"height_mm":-2,"confidence":1}}"#
+    )
+}
+
+#[test]
+fn scores_events_against_truth() {
+    let d = tempfile::tempdir().unwrap();
+    let layout = stereotype_layout::Layout::builtin("ansi-104").unwrap();
+    std::fs::write(d.path().join("layout.json"), layout.to_json()).unwrap();
+    // Truth: Shift+t then h ("Th"), at 60 fps.
+    let truth = r#"{"fps":60.0,"text":"Th","presses":[
+        {"code":"ShiftRight","finger":"R5","contact_ms":330.0,"release_ms":520.0,"contact_frame":20},
+        {"code":"KeyT","finger":"L2","contact_ms":400.0,"release_ms":480.0,"contact_frame":24},
+        {"code":"KeyH","finger":"R2","contact_ms":687.0,"release_ms":760.0,"contact_frame":42}]}"#;
+    std::fs::write(d.path().join("truth.json"), truth).unwrap();
+    // Predicted: Shift (+1 frame), T (+1 frame), then a G instead of the H (+2 frames) and a
+    // false J far from any true press.
+    let lines = [
+        event("press", 346.0, 21, "ShiftRight"),
+        event("press", 416.0, 25, "KeyT"),
+        event("release", 480.0, 29, "KeyT"),
+        event("release", 520.0, 32, "ShiftRight"),
+        event("press", 720.0, 44, "KeyG"),
+        event("press", 1500.0, 90, "KeyJ"),
+    ];
+    std::fs::write(d.path().join("ev.jsonl"), lines.join("\n") + "\n").unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_stereotype"))
+        .args([
+            "eval", "typing", ".", "--events", "ev.jsonl", "--json", "s.json",
+        ])
+        .current_dir(d.path())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.path().join("s.json")).unwrap()).unwrap();
+    let o = &s["overall"];
+    // 3 of 4 predicted presses match (precision 0.75), all 3 true presses are found (recall 1),
+    // 2 of the 3 matches have the right key; the typed text is "Tgj" (Shift held for the T),
+    // two edits from "Th" → CER 2/2.
+    assert_eq!(o["matched"], 3);
+    assert!((o["precision"].as_f64().unwrap() - 0.75).abs() < 1e-12);
+    assert!((o["recall"].as_f64().unwrap() - 1.0).abs() < 1e-12);
+    assert!((o["key_accuracy"].as_f64().unwrap() - 2.0 / 3.0).abs() < 1e-12);
+    assert!((o["cer"].as_f64().unwrap() - 1.0).abs() < 1e-12);
+    assert!((o["false_per_100"].as_f64().unwrap() - 100.0 / 3.0).abs() < 1e-9);
+    assert_eq!(o["latency_median_frames"], 1.0);
+    assert_eq!(o["latency_p95_frames"], 2.0);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("typed: \"Tgj\""));
+}
+
+#[test]
+fn a_bad_event_line_is_named() {
+    let d = tempfile::tempdir().unwrap();
+    let layout = stereotype_layout::Layout::builtin("ansi-104").unwrap();
+    std::fs::write(d.path().join("layout.json"), layout.to_json()).unwrap();
+    std::fs::write(
+        d.path().join("truth.json"),
+        r#"{"fps":60,"text":"","presses":[]}"#,
+    )
+    .unwrap();
+    std::fs::write(
+        d.path().join("ev.jsonl"),
+        format!("{}\n{{\"t_ms\":1}}\n", event("press", 1.0, 0, "KeyA")),
+    )
+    .unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_stereotype"))
+        .args(["eval", "typing", ".", "--events", "ev.jsonl"])
+        .current_dir(d.path())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("ev.jsonl: line 2"), "{err}");
+}
