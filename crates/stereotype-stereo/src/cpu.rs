@@ -35,6 +35,20 @@ impl Isa {
         }
         v
     }
+
+    /// `self` if this CPU supports it, else an error naming the levels it does support (the
+    /// check behind the matchers' `with_isa`).
+    pub(crate) fn checked(self) -> Result<Isa, crate::StereoError> {
+        if Isa::available().contains(&self) {
+            Ok(self)
+        } else {
+            Err(crate::error::invalid(
+                "isa",
+                format!("{self:?}"),
+                format!("one of {:?}", Isa::available()),
+            ))
+        }
+    }
 }
 
 /// The best level of this CPU, probed once.

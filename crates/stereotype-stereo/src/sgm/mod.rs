@@ -238,14 +238,7 @@ impl SgmMatcher {
     /// # Errors
     /// This CPU does not support `isa`.
     pub fn with_isa(mut self, isa: Isa) -> Result<Self, StereoError> {
-        if !Isa::available().contains(&isa) {
-            return Err(invalid(
-                "isa",
-                format!("{isa:?}"),
-                format!("one of {:?}", Isa::available()),
-            ));
-        }
-        self.isa = isa;
+        self.isa = isa.checked()?;
         Ok(self)
     }
 
