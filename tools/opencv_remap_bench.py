@@ -47,6 +47,11 @@ def main():
         for name, img in [("gray", grey), ("rgb", rgb)]:
             med, mn = bench(lambda: cv2.remap(img, m1, m2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT))
             print(f"cv2.remap {name} 1280x720 threads={t}: median {med:.3f} ms, min {mn:.3f} ms")
+        # The keyboard band of examples/remap_time.rs: rows 440..680, columns 120..1160.
+        r1, r2 = m1[440:680, 120:1160].copy(), m2[440:680, 120:1160].copy()
+        for name, img in [("gray", grey), ("rgb", rgb)]:
+            med, mn = bench(lambda: cv2.remap(img, r1, r2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT))
+            print(f"cv2.remap {name} roi 1040x240 threads={t}: median {med:.3f} ms, min {mn:.3f} ms")
     if a.ours:
         for name, img in [("gray", grey), ("rgb", rgb)]:
             ref = cv2.remap(img, m1, m2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)

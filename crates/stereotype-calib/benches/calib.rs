@@ -6,9 +6,9 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Matrix3;
 use stereotype_calib::{
     Camera, ChessboardParams, DistortionModel, FixedMap, find_chessboard, rectify_map,
-    remap_fixed_gray, remap_fixed_rgb,
+    remap_fixed_gray, remap_fixed_gray_roi, remap_fixed_rgb,
 };
-use stereotype_core::{Image, Rgb8, Size};
+use stereotype_core::{Image, Rect, Rgb8, Size};
 
 /// The map of `tools/opencv_remap_bench.py`: undistortion of a 1280×720 camera with
 /// K = [[900, 0, 640], [0, 900, 360], [0, 0, 1]], D = [-0.3, 0.1, 0.001, -0.001, 0].
@@ -34,6 +34,12 @@ fn remap(c: &mut Criterion) {
     });
     let mut out_g = Image::<u8>::new(1280, 720);
     let mut out_c = Image::<Rgb8>::new(1280, 720);
+    // The keyboard band of examples/remap_time.rs (rows 440..680, columns 120..1160).
+    let roi = Rect::new(120, 440, 1040, 240);
+    let mut out_r = Image::<u8>::new(roi.width, roi.height);
+    c.bench_function("remap_gray_roi_1040x240_t1", |b| {
+        b.iter(|| remap_fixed_gray_roi(&grey.view(), &map, roi, &mut out_r.view_mut(), 0).unwrap())
+    });
     for threads in [1, 2] {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)

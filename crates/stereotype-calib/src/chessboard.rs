@@ -144,37 +144,68 @@ struct Cand {
     resp: f64,
 }
 
-/// Separable Gaussian blur into f32.
+/// Separable Gaussian blur into f32 (replicated border).
+///
+/// Both passes run along rows so the inner loops vectorise: the horizontal pass convolves a
+/// copy of the row padded with its edge values, the vertical pass accumulates whole rows.
 fn gaussian(img: &ImageView<'_, u8>, sigma: f64) -> Image<f32> {
-    let r = (3.0 * sigma).ceil() as isize;
-    let k: Vec<f32> = (-r..=r)
-        .map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp() as f32)
+    #[cfg(target_arch = "x86_64")]
+    if is_x86_feature_detected!("avx2") {
+        // SAFETY: AVX2 was detected just above.
+        return unsafe { gaussian_avx2(img, sigma) };
+    }
+    gaussian_impl(img, sigma)
+}
+
+/// [`gaussian_impl`] compiled for AVX2 (wider vectors for the same loops; no FMA contraction,
+/// so the results are bit-identical to the baseline build).
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn gaussian_avx2(img: &ImageView<'_, u8>, sigma: f64) -> Image<f32> {
+    gaussian_impl(img, sigma)
+}
+
+#[inline(always)]
+fn gaussian_impl(img: &ImageView<'_, u8>, sigma: f64) -> Image<f32> {
+    let r = (3.0 * sigma).ceil() as usize;
+    let k: Vec<f32> = (0..=2 * r)
+        .map(|i| {
+            let d = i as f64 - r as f64;
+            (-(d * d) / (2.0 * sigma * sigma)).exp() as f32
+        })
         .collect();
     let s: f32 = k.iter().sum();
     let k: Vec<f32> = k.iter().map(|v| v / s).collect();
     let (w, h) = (img.width(), img.height());
     let mut tmp = Image::<f32>::new(w, h);
+    let mut pad = vec![0.0f32; w + 2 * r];
     for y in 0..h {
         let src = img.row(y);
+        let (first, last) = (f32::from(src[0]), f32::from(src[w - 1]));
+        pad[..r].fill(first);
+        for (d, &v) in pad[r..r + w].iter_mut().zip(src) {
+            *d = f32::from(v);
+        }
+        pad[r + w..].fill(last);
         let dst = tmp.row_mut(y);
-        for (x, d) in dst.iter_mut().enumerate() {
-            let mut acc = 0.0;
-            for (i, kv) in k.iter().enumerate() {
-                let xx = (x as isize + i as isize - r).clamp(0, w as isize - 1) as usize;
-                acc += kv * f32::from(src[xx]);
+        dst.fill(0.0);
+        for (i, &kv) in k.iter().enumerate() {
+            for (d, &v) in dst.iter_mut().zip(&pad[i..i + w]) {
+                *d += kv * v;
             }
-            *d = acc;
         }
     }
     let mut out = Image::<f32>::new(w, h);
     for y in 0..h {
-        for x in 0..w {
-            let mut acc = 0.0;
-            for (i, kv) in k.iter().enumerate() {
-                let yy = (y as isize + i as isize - r).clamp(0, h as isize - 1) as usize;
-                acc += kv * tmp.row(yy)[x];
+        let dst = out.row_mut(y);
+        for (i, &kv) in k.iter().enumerate() {
+            let yy = (y + i).saturating_sub(r).min(h - 1);
+            for (d, &v) in dst.iter_mut().zip(tmp.row(yy)) {
+                *d += kv * v;
             }
-            out.row_mut(y)[x] = acc;
         }
     }
     out
@@ -190,10 +221,16 @@ fn ring_test(
     radius: f64,
     min_contrast: f64,
 ) -> Option<[Vector2<f64>; 2]> {
+    static DIRS: std::sync::OnceLock<[(f64, f64); RING]> = std::sync::OnceLock::new();
+    let dirs = DIRS.get_or_init(|| {
+        std::array::from_fn(|k| {
+            let a = k as f64 * std::f64::consts::TAU / RING as f64;
+            (a.cos(), a.sin())
+        })
+    });
     let mut v = [0.0f64; RING];
-    for (k, s) in v.iter_mut().enumerate() {
-        let a = k as f64 * std::f64::consts::TAU / RING as f64;
-        *s = sample(img, p.x + radius * a.cos(), p.y + radius * a.sin());
+    for (s, &(c, sn)) in v.iter_mut().zip(dirs) {
+        *s = sample(img, p.x + radius * c, p.y + radius * sn);
     }
     let (lo, hi) = v
         .iter()
@@ -241,32 +278,94 @@ fn ring_test(
     Some([d1, d2])
 }
 
-fn candidates(img: &ImageView<'_, u8>, params: &ChessboardParams) -> Vec<Cand> {
-    let (w, h) = (img.width(), img.height());
-    let g = gaussian(img, params.sigma_px);
+/// The saddle response `max(fxy² − fxx·fyy, 0)` of the smoothed image and its maximum.
+fn saddle_response(g: &Image<f32>) -> (Image<f32>, f32) {
+    #[cfg(target_arch = "x86_64")]
+    if is_x86_feature_detected!("avx2") {
+        // SAFETY: AVX2 was detected just above.
+        return unsafe { saddle_response_avx2(g) };
+    }
+    saddle_response_impl(g)
+}
+
+/// [`saddle_response_impl`] compiled for AVX2 (bit-identical results).
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn saddle_response_avx2(g: &Image<f32>) -> (Image<f32>, f32) {
+    saddle_response_impl(g)
+}
+
+#[inline(always)]
+fn saddle_response_impl(g: &Image<f32>) -> (Image<f32>, f32) {
+    let (w, h) = (g.width(), g.height());
     let mut resp = Image::<f32>::new(w, h);
     let mut max_r = 0.0f32;
     for y in 1..h.saturating_sub(1) {
         let (a, b, c) = (g.row(y - 1), g.row(y), g.row(y + 1));
-        let out = resp.row_mut(y);
-        for x in 1..w - 1 {
-            let fxx = b[x + 1] - 2.0 * b[x] + b[x - 1];
-            let fyy = c[x] - 2.0 * b[x] + a[x];
-            let fxy = 0.25 * (c[x + 1] - c[x - 1] - a[x + 1] + a[x - 1]);
+        let out = &mut resp.row_mut(y)[1..w - 1];
+        // Zipped shifted slices (no bounds checks) so the loop vectorises.
+        let it = out
+            .iter_mut()
+            .zip(a.windows(3))
+            .zip(b.windows(3))
+            .zip(c.windows(3));
+        for (((o, a), b), c) in it {
+            let fxx = b[2] - 2.0 * b[1] + b[0];
+            let fyy = c[1] - 2.0 * b[1] + a[1];
+            let fxy = 0.25 * (c[2] - c[0] - a[2] + a[0]);
             let r = fxy * fxy - fxx * fyy;
-            let r = if r > 0.0 { r } else { 0.0 };
-            out[x] = r;
-            max_r = max_r.max(r);
+            *o = if r > 0.0 { r } else { 0.0 };
+        }
+        // Lane-wise maxima (a float max reduction does not vectorise, an element-wise one
+        // does); the responses are ≥ 0 and finite, so the order does not matter.
+        let mut lanes = [0.0f32; 8];
+        let chunks = out.chunks_exact(8);
+        for &v in chunks.remainder() {
+            max_r = if v > max_r { v } else { max_r };
+        }
+        for ch in chunks {
+            for (l, &v) in lanes.iter_mut().zip(ch) {
+                *l = if v > *l { v } else { *l };
+            }
+        }
+        for l in lanes {
+            max_r = if l > max_r { l } else { max_r };
         }
     }
+    (resp, max_r)
+}
+
+fn candidates(img: &ImageView<'_, u8>, params: &ChessboardParams) -> Vec<Cand> {
+    let (w, h) = (img.width(), img.height());
+    let g = gaussian(img, params.sigma_px);
+    let (resp, max_r) = saddle_response(&g);
     let thresh = max_r * 0.01;
     let nms = 4isize;
     let mut out = Vec::new();
     let radius = (2.5 * params.sigma_px).max(4.0);
     for y in 2..h as isize - 2 {
-        for x in 2..w as isize - 2 {
-            let r = resp.row(y as usize)[x as usize];
-            if r <= thresh {
+        let row = &resp.row(y as usize)[..w - 2];
+        let above = row.iter().enumerate().skip(2).filter(|&(_, &r)| r > thresh);
+        for (x, &r) in above {
+            let x = x as isize;
+            // The 3×3 neighbourhood first (same rule as the full window below): most
+            // pixels above the threshold are on the slopes of a peak and fail here.
+            let beats = |dx: isize, dy: isize| {
+                let o = resp.row((y + dy) as usize)[(x + dx) as usize];
+                o > r || (o == r && (dy < 0 || (dy == 0 && dx < 0)))
+            };
+            if beats(-1, -1)
+                || beats(0, -1)
+                || beats(1, -1)
+                || beats(-1, 0)
+                || beats(1, 0)
+                || beats(-1, 1)
+                || beats(0, 1)
+                || beats(1, 1)
+            {
                 continue;
             }
             let mut is_max = true;

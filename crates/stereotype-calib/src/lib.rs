@@ -22,6 +22,7 @@ pub mod files;
 pub mod mono;
 pub mod rectify;
 pub mod remap;
+mod remap_kernels;
 pub mod stereo;
 pub mod subpix;
 
@@ -31,5 +32,8 @@ pub use error::CalibError;
 pub use files::{Rig, read_rig, write_rig};
 pub use mono::{MonoCalibParams, MonoCalibration, View, calibrate_mono, chessboard_points};
 pub use rectify::{Rectification, RectifyParams, RemapMap, rectify_map, stereo_rectify};
-pub use remap::{FixedMap, Interpolation, remap, remap_fixed_gray, remap_fixed_rgb};
+pub use remap::{
+    FixedMap, Interpolation, remap, remap_fixed_gray, remap_fixed_gray_roi, remap_fixed_rgb,
+    remap_fixed_rgb_roi,
+};
 pub use stereo::{StereoCalibParams, StereoCalibration, calibrate_stereo};

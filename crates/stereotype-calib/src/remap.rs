@@ -7,24 +7,26 @@
 //!   integer source coordinates plus a 5-bit × 5-bit sub-pixel index; [`remap_fixed_gray`] / [`remap_fixed_rgb`] use
 //!   15-bit integer weights (OpenCV's `INTER_REMAP_COEF_BITS`) for `u8` grey and RGB, which is
 //!   what OpenCV itself does for 8-bit images, so results agree with `cv2.remap` to ±1.
+//!   They run SIMD kernels (grey: AVX2 or SSE4.1, RGB: SSE4.1, detected at run time) that are
+//!   bit-exact with the scalar reference (see `remap_kernels.rs`).
+//! - [`remap_fixed_gray_roi`] / [`remap_fixed_rgb_roi`] compute only a rectangle of the output
+//!   (the keyboard band of a rectified frame), bit for bit the crop of the full remap.
 //!
 //! Rows are processed in fixed bands of [`BAND_ROWS`] in parallel (rayon): each output pixel
 //! depends only on the map and the source, so results are identical for any thread count.
 
 use rayon::prelude::*;
-use stereotype_core::{Image, ImageView, ImageViewMut, Pixel, Rgb8};
+use stereotype_core::{Image, ImageView, ImageViewMut, Pixel, Rect, Rgb8, Size};
 
 use crate::CalibError;
 use crate::rectify::RemapMap;
+use crate::remap_kernels::{self as kernels, INTER_TAB, Isa, Rows};
 
 /// Rows per parallel task: 16 rows of 1280 RGB pixels is ~60 KiB of output, large enough to
 /// amortise task overhead and small enough to balance 2–16 threads on 720p.
 pub const BAND_ROWS: usize = 16;
 /// Sub-pixel bits per axis of [`FixedMap`] (OpenCV `INTER_BITS`).
-pub const INTER_BITS: u32 = 5;
-const INTER_TAB: usize = 1 << INTER_BITS;
-/// Weight precision of [`remap_fixed`] (OpenCV `INTER_REMAP_COEF_BITS`).
-const COEF_BITS: u32 = 15;
+pub const INTER_BITS: u32 = kernels::INTER_BITS;
 
 /// Interpolation of [`remap`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -207,120 +209,42 @@ impl FixedMap {
     }
 }
 
-/// The 32×32 table of 15-bit bilinear weights, each set summing to exactly 2¹⁵.
-fn weight_table() -> &'static [[i32; 4]; INTER_TAB * INTER_TAB] {
-    static TAB: std::sync::OnceLock<Box<[[i32; 4]; INTER_TAB * INTER_TAB]>> =
-        std::sync::OnceLock::new();
-    TAB.get_or_init(|| {
-        let mut t = Box::new([[0i32; 4]; INTER_TAB * INTER_TAB]);
-        let scale = f64::from(1u32 << COEF_BITS);
-        for fy in 0..INTER_TAB {
-            for fx in 0..INTER_TAB {
-                let a = fx as f64 / INTER_TAB as f64;
-                let b = fy as f64 / INTER_TAB as f64;
-                let w = [(1.0 - a) * (1.0 - b), a * (1.0 - b), (1.0 - a) * b, a * b];
-                let mut iw = [0i32; 4];
-                for k in 0..4 {
-                    iw[k] = (w[k] * scale).round() as i32;
-                }
-                // Put the rounding residue on the largest weight (as OpenCV's initInterTab2D).
-                let sum: i32 = iw.iter().sum();
-                let kmax = (0..4).max_by_key(|&k| iw[k]).unwrap_or(0);
-                iw[kmax] += (1 << COEF_BITS) - sum;
-                t[fy * INTER_TAB + fx] = iw;
-            }
-        }
-        t
-    })
+fn check_roi(
+    roi: Rect,
+    map_w: usize,
+    map_h: usize,
+    dst_w: usize,
+    dst_h: usize,
+) -> Result<(), CalibError> {
+    if !roi.fits_in(Size::new(map_w, map_h)) {
+        return Err(CalibError::Mismatch {
+            what: "remap region vs map size",
+            a: format!("{}x{} at ({}, {})", roi.width, roi.height, roi.x, roi.y),
+            b: format!("{map_w}x{map_h}"),
+        });
+    }
+    if dst_w != roi.width || dst_h != roi.height {
+        return Err(CalibError::Mismatch {
+            what: "remap destination vs region size",
+            a: format!("{dst_w}x{dst_h}"),
+            b: format!("{}x{}", roi.width, roi.height),
+        });
+    }
+    Ok(())
 }
 
-/// Channel access for the fixed-point kernel.
-trait Channels<const C: usize>: Pixel {
-    fn get(&self) -> [u8; C];
-    fn make(v: [u8; C]) -> Self;
-}
-impl Channels<1> for u8 {
-    #[inline]
-    fn get(&self) -> [u8; 1] {
-        [*self]
-    }
-    #[inline]
-    fn make(v: [u8; 1]) -> u8 {
-        v[0]
-    }
-}
-impl Channels<3> for Rgb8 {
-    #[inline]
-    fn get(&self) -> [u8; 3] {
-        *self
-    }
-    #[inline]
-    fn make(v: [u8; 3]) -> Rgb8 {
-        v
-    }
-}
+type RowKernel<P> = fn(Isa, &Rows<'_, P>, &[[i16; 2]], &[u16], &mut [P], P);
 
-/// Scalar fixed-point bilinear kernel for one row.
-#[inline]
-fn fixed_row<P: Channels<C>, const C: usize>(
-    rows: &[&[P]],
-    w: isize,
-    xy: &[[i16; 2]],
-    frac: &[u16],
-    out: &mut [P],
-    border: P,
-) {
-    let tab = weight_table();
-    let h = rows.len() as isize;
-    let bv = border.get();
-    const ROUND: i32 = 1 << (COEF_BITS - 1);
-    for ((o, s), &f) in out.iter_mut().zip(xy).zip(frac) {
-        let (x, y) = (isize::from(s[0]), isize::from(s[1]));
-        let wt = &tab[usize::from(f) & (INTER_TAB * INTER_TAB - 1)];
-        if x >= 0 && y >= 0 && x < w - 1 && y < h - 1 {
-            let r0 = &rows[y as usize][x as usize..x as usize + 2];
-            let r1 = &rows[y as usize + 1][x as usize..x as usize + 2];
-            let (p00, p01, p10, p11) = (r0[0].get(), r0[1].get(), r1[0].get(), r1[1].get());
-            let mut v = [0u8; C];
-            for c in 0..C {
-                let acc = wt[0] * i32::from(p00[c])
-                    + wt[1] * i32::from(p01[c])
-                    + wt[2] * i32::from(p10[c])
-                    + wt[3] * i32::from(p11[c]);
-                v[c] = ((acc + ROUND) >> COEF_BITS).clamp(0, 255) as u8;
-            }
-            *o = P::make(v);
-        } else if x >= -1 && y >= -1 && x < w && y < h {
-            let t = |xx: isize, yy: isize| {
-                if xx >= 0 && yy >= 0 && xx < w && yy < h {
-                    rows[yy as usize][xx as usize].get()
-                } else {
-                    bv
-                }
-            };
-            let (p00, p01, p10, p11) = (t(x, y), t(x + 1, y), t(x, y + 1), t(x + 1, y + 1));
-            let mut v = [0u8; C];
-            for c in 0..C {
-                let acc = wt[0] * i32::from(p00[c])
-                    + wt[1] * i32::from(p01[c])
-                    + wt[2] * i32::from(p10[c])
-                    + wt[3] * i32::from(p11[c]);
-                v[c] = ((acc + ROUND) >> COEF_BITS).clamp(0, 255) as u8;
-            }
-            *o = P::make(v);
-        } else {
-            *o = border;
-        }
-    }
-}
-
-fn remap_fixed_impl<P: Channels<C>, const C: usize>(
+/// The fixed-point remap of region `roi` of the map's output into `dst` (of the region's size).
+fn remap_fixed_impl<P: Pixel>(
     src: &ImageView<'_, P>,
     map: &FixedMap,
+    roi: Rect,
     dst: &mut ImageViewMut<'_, P>,
     border: P,
+    isa: Isa,
+    kernel: RowKernel<P>,
 ) -> Result<(), CalibError> {
-    check_sizes(map.width, map.height, dst)?;
     if map.xy.len() != map.width * map.height || map.frac.len() != map.xy.len() {
         return Err(CalibError::Mismatch {
             what: "fixed map buffers vs size",
@@ -328,24 +252,28 @@ fn remap_fixed_impl<P: Channels<C>, const C: usize>(
             b: format!("{}", map.width * map.height),
         });
     }
+    check_roi(roi, map.width, map.height, dst.width(), dst.height())?;
     let w = map.width;
     // Row slices once per call: the kernel then indexes rows without recomputing offsets.
-    let rows: Vec<&[P]> = (0..src.height()).map(|y| src.row(y)).collect();
-    let sw = src.width() as isize;
+    let rows = Rows::new(src.rows().collect());
     dst.par_row_bands_mut(BAND_ROWS).for_each(|(y0, mut band)| {
         for r in 0..band.height() {
-            let off = (y0 + r) * w;
-            fixed_row::<P, C>(
+            let off = (roi.y + y0 + r) * w + roi.x;
+            kernel(
+                isa,
                 &rows,
-                sw,
-                &map.xy[off..off + w],
-                &map.frac[off..off + w],
+                &map.xy[off..off + roi.width],
+                &map.frac[off..off + roi.width],
                 band.row_mut(r),
                 border,
             );
         }
     });
     Ok(())
+}
+
+fn full(map: &FixedMap) -> Rect {
+    Rect::new(0, 0, map.width, map.height)
 }
 
 /// Bilinear remap of an 8-bit grey image with a [`FixedMap`].
@@ -355,7 +283,16 @@ pub fn remap_fixed_gray(
     dst: &mut ImageViewMut<'_, u8>,
     border: u8,
 ) -> Result<(), CalibError> {
-    remap_fixed_impl::<u8, 1>(src, map, dst, border)
+    check_sizes(map.width, map.height, dst)?;
+    remap_fixed_impl(
+        src,
+        map,
+        full(map),
+        dst,
+        border,
+        Isa::detect(),
+        kernels::gray_row,
+    )
 }
 
 /// Bilinear remap of an 8-bit RGB image with a [`FixedMap`].
@@ -365,7 +302,49 @@ pub fn remap_fixed_rgb(
     dst: &mut ImageViewMut<'_, Rgb8>,
     border: Rgb8,
 ) -> Result<(), CalibError> {
-    remap_fixed_impl::<Rgb8, 3>(src, map, dst, border)
+    check_sizes(map.width, map.height, dst)?;
+    remap_fixed_impl(
+        src,
+        map,
+        full(map),
+        dst,
+        border,
+        Isa::detect(),
+        kernels::rgb_row,
+    )
+}
+
+/// Bilinear remap of region `roi` of the map's output (an 8-bit grey image): `dst` has the
+/// region's size and `dst(x, y)` is what [`remap_fixed_gray`] writes at
+/// `(roi.x + x, roi.y + y)`, bit for bit. Only the region's map entries and the source pixels
+/// they reach are read, so rectifying a keyboard band costs in proportion to the band.
+///
+/// # Errors
+/// [`CalibError::Mismatch`] if `roi` does not fit in the map or `dst` is not `roi`'s size, or
+/// the map's buffers disagree with its size.
+pub fn remap_fixed_gray_roi(
+    src: &ImageView<'_, u8>,
+    map: &FixedMap,
+    roi: Rect,
+    dst: &mut ImageViewMut<'_, u8>,
+    border: u8,
+) -> Result<(), CalibError> {
+    remap_fixed_impl(src, map, roi, dst, border, Isa::detect(), kernels::gray_row)
+}
+
+/// Bilinear remap of region `roi` of the map's output (8-bit RGB); see
+/// [`remap_fixed_gray_roi`].
+///
+/// # Errors
+/// As [`remap_fixed_gray_roi`].
+pub fn remap_fixed_rgb_roi(
+    src: &ImageView<'_, Rgb8>,
+    map: &FixedMap,
+    roi: Rect,
+    dst: &mut ImageViewMut<'_, Rgb8>,
+    border: Rgb8,
+) -> Result<(), CalibError> {
+    remap_fixed_impl(src, map, roi, dst, border, Isa::detect(), kernels::rgb_row)
 }
 
 /// Convenience: a new image remapped with the f32 map.
@@ -466,6 +445,88 @@ mod tests {
             })
         };
         assert_eq!(run(1), run(3));
+    }
+
+    #[test]
+    fn roi_is_the_crop_of_the_full_remap_and_simd_matches_scalar() {
+        let (w, h) = (203, 117);
+        let s = Image::<u8>::from_fn(w, h, |x, y| ((x * x + 7 * y * y + x * y) % 256) as u8);
+        let c = Image::<Rgb8>::from_fn(w, h, |x, y| [s.row(y)[x], (x * 3) as u8, (y * 5) as u8]);
+        // A rotation + zoom about the centre: leaves the image at the corners (border band).
+        let m = RemapMap {
+            map_x: Image::from_fn(w, h, |x, y| {
+                101.0 + 1.07 * (x as f32 - 101.0) + 0.21 * (y as f32 - 58.0)
+            }),
+            map_y: Image::from_fn(w, h, |x, y| {
+                58.0 - 0.21 * (x as f32 - 101.0) + 1.07 * (y as f32 - 58.0)
+            }),
+        };
+        let fm = FixedMap::from_map(&m);
+        let mut g = Image::<u8>::new(w, h);
+        remap_fixed_gray(&s.view(), &fm, &mut g.view_mut(), 9).unwrap();
+        let mut o = Image::<Rgb8>::new(w, h);
+        remap_fixed_rgb(&c.view(), &fm, &mut o.view_mut(), [1, 2, 3]).unwrap();
+        // The dispatched (SIMD) path against the scalar reference, whole image.
+        let mut gs = Image::<u8>::new(w, h);
+        remap_fixed_impl(
+            &s.view(),
+            &fm,
+            full(&fm),
+            &mut gs.view_mut(),
+            9,
+            Isa::Scalar,
+            kernels::gray_row,
+        )
+        .unwrap();
+        assert_eq!(g, gs);
+        let mut os = Image::<Rgb8>::new(w, h);
+        remap_fixed_impl(
+            &c.view(),
+            &fm,
+            full(&fm),
+            &mut os.view_mut(),
+            [1, 2, 3],
+            Isa::Scalar,
+            kernels::rgb_row,
+        )
+        .unwrap();
+        assert_eq!(o, os);
+        for roi in [
+            Rect::new(0, 0, w, h),
+            Rect::new(13, 40, 101, 33),
+            Rect::new(190, 100, 13, 17),
+            Rect::new(5, 5, 0, 0),
+        ] {
+            let mut gr = Image::<u8>::new(roi.width, roi.height);
+            remap_fixed_gray_roi(&s.view(), &fm, roi, &mut gr.view_mut(), 9).unwrap();
+            let mut cr = Image::<Rgb8>::new(roi.width, roi.height);
+            remap_fixed_rgb_roi(&c.view(), &fm, roi, &mut cr.view_mut(), [1, 2, 3]).unwrap();
+            for y in 0..roi.height {
+                assert_eq!(gr.row(y), &g.row(roi.y + y)[roi.x..roi.x + roi.width]);
+                assert_eq!(cr.row(y), &o.row(roi.y + y)[roi.x..roi.x + roi.width]);
+            }
+        }
+        let mut d = Image::<u8>::new(10, 10);
+        assert!(
+            remap_fixed_gray_roi(
+                &s.view(),
+                &fm,
+                Rect::new(200, 0, 10, 10),
+                &mut d.view_mut(),
+                0
+            )
+            .is_err()
+        );
+        assert!(
+            remap_fixed_gray_roi(
+                &s.view(),
+                &fm,
+                Rect::new(0, 0, 10, 11),
+                &mut d.view_mut(),
+                0
+            )
+            .is_err()
+        );
     }
 
     #[test]

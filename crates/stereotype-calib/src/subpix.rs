@@ -66,12 +66,24 @@ impl SubPixParams {
     }
 }
 
+/// `v.floor()` without the libm call the x86-64 baseline makes of it (no SSE4.1 `roundsd`):
+/// exact for |v| < 2⁵², the library call beyond (and for NaN).
+#[inline]
+fn floor(v: f64) -> f64 {
+    if v.abs() < 4.5e15 {
+        let t = v as i64 as f64;
+        if t > v { t - 1.0 } else { t }
+    } else {
+        v.floor()
+    }
+}
+
 /// Bilinear sample with replicated border (`getRectSubPix` semantics).
 #[inline]
 pub(crate) fn sample(img: &ImageView<'_, u8>, x: f64, y: f64) -> f64 {
     let (w, h) = (img.width() as isize, img.height() as isize);
-    let fx = x.floor();
-    let fy = y.floor();
+    let fx = floor(x);
+    let fy = floor(y);
     let (ax, ay) = (x - fx, y - fy);
     let (x0, y0) = (fx as isize, fy as isize);
     let cx = |v: isize| v.clamp(0, w - 1) as usize;
@@ -82,6 +94,43 @@ pub(crate) fn sample(img: &ImageView<'_, u8>, x: f64, y: f64) -> f64 {
     let top = f64::from(r0[xa]) * (1.0 - ax) + f64::from(r0[xb]) * ax;
     let bot = f64::from(r1[xa]) * (1.0 - ax) + f64::from(r1[xb]) * ax;
     top * (1.0 - ay) + bot * ay
+}
+
+/// The `side × side` patch with `patch[i][j]` = the image at `(c.x + j − hw − 1,
+/// c.y + i − hw − 1)`, bilinear with replicated border. Every sample shares `c`'s sub-pixel
+/// fraction, so inside the image the weights are computed once (as `getRectSubPix`); near the
+/// border each sample goes through [`sample`].
+fn fill_patch(img: &ImageView<'_, u8>, c: Point2<f64>, hw: isize, side: usize, patch: &mut [f64]) {
+    let (fx, fy) = (floor(c.x), floor(c.y));
+    let (ax, ay) = (c.x - fx, c.y - fy);
+    let (x0, y0) = (fx as isize - hw - 1, fy as isize - hw - 1);
+    let (w, h) = (img.width() as isize, img.height() as isize);
+    if x0 >= 0 && y0 >= 0 && x0 + (side as isize) < w && y0 + (side as isize) < h {
+        let (x0, y0) = (x0 as usize, y0 as usize);
+        let (w00, w01, w10, w11) = (
+            (1.0 - ax) * (1.0 - ay),
+            ax * (1.0 - ay),
+            (1.0 - ax) * ay,
+            ax * ay,
+        );
+        for (i, out) in patch.chunks_exact_mut(side).take(side).enumerate() {
+            let r0 = &img.row(y0 + i)[x0..x0 + side + 1];
+            let r1 = &img.row(y0 + i + 1)[x0..x0 + side + 1];
+            for (j, o) in out.iter_mut().enumerate() {
+                *o = w00 * f64::from(r0[j])
+                    + w01 * f64::from(r0[j + 1])
+                    + w10 * f64::from(r1[j])
+                    + w11 * f64::from(r1[j + 1]);
+            }
+        }
+        return;
+    }
+    for i in 0..side {
+        let y = c.y + i as f64 - hw as f64 - 1.0;
+        for j in 0..side {
+            patch[i * side + j] = sample(img, c.x + j as f64 - hw as f64 - 1.0, y);
+        }
+    }
 }
 
 /// Refines each corner in place; a corner whose iteration leaves the window keeps its input
@@ -118,12 +167,7 @@ pub fn corner_subpix(
         let mut ci = *c;
         for _ in 0..params.max_iterations {
             // Patch centred on ci: patch[i][j] at (ci.x + j − hw − 1, ci.y + i − hw − 1).
-            for i in 0..side {
-                let y = ci.y + i as f64 - hw as f64 - 1.0;
-                for j in 0..side {
-                    patch[i * side + j] = sample(img, ci.x + j as f64 - hw as f64 - 1.0, y);
-                }
-            }
+            fill_patch(img, ci, hw, side, &mut patch);
             let (mut a, mut b, mut cc, mut bb1, mut bb2) = (0.0, 0.0, 0.0, 0.0, 0.0);
             for i in 0..n {
                 let py = i as f64 - hw as f64;
@@ -213,6 +257,27 @@ mod tests {
             let e = ((pts[0].x - cx).powi(2) + (pts[0].y - cy).powi(2)).sqrt();
             assert!(e < 0.05, "({cx},{cy}) -> {} err {e}", pts[0]);
         }
+    }
+
+    #[test]
+    fn fast_floor_is_floor() {
+        for v in [
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.0,
+            -1.0,
+            2.999,
+            -2.999,
+            1e15,
+            -1e15 - 0.5,
+            1e300,
+            -1e300,
+        ] {
+            assert_eq!(floor(v), v.floor(), "{v}");
+        }
+        assert!(floor(f64::NAN).is_nan());
     }
 
     #[test]

@@ -4,14 +4,21 @@
 //!    calibration must recover every intrinsic to 1e-3 relative (the bar; with exact
 //!    data the optimum is the truth, so this really checks convergence from the closed-form
 //!    start) and reach an RMS below 1e-6 px.
-//! 2. Rendered boards (anti-aliased, 8-bit) seen through a pinhole camera, calibrated with
-//!    the pinhole model: detection and calibration must recover fx, fy, cx, cy to 3e-3
-//!    relative. Measured: fx 601.22 vs 600 (2e-3) at 0.06 px RMS: sub-pixel corners of these
-//!    renders carry a small systematic bias (see the subpix unit tests), so the 1e-3
-//!    is met only with exact projections (1).
+//! 2. Rendered boards (8×8 supersampled, rounded to 8 bits) seen through a pinhole camera,
+//!    calibrated with OpenCV's default model (k1 k2 p1 p2 k3 free): detection and calibration
+//!    must recover fx, fy to 1e-3 relative (the bar) and cx, cy to 1e-3 of fx (the
+//!    same angular precision; a principal-point error relative to cx itself would depend on
+//!    where the centre is). Measured: fx, fy 7.8e-4, cx 0.37 px (6e-4 fx), cy 0.12 px, at
+//!    0.053 px RMS, with σ(fx) = 0.45 px from the calibration itself: the estimate is within
+//!    ~1σ of the truth. The earlier 2e-3 came from the renderer: with 4×4 supersampling and
+//!    truncation to 8 bits the corners' RMS error was 0.062 px and correlated across views
+//!    (fx off by 2.3σ); 12×12 supersampling gives the same numbers as 8×8 (0.052 px), so
+//!    what is left is the detector's own sub-pixel error (the bilinear-resampling bias of
+//!    `cornerSubPix`, shared with OpenCV; see the subpix unit tests).
 //! 3. Stereo from exact projections recovers the baseline to 1e-6 mm.
 
 use nalgebra::{Point2, Vector3};
+use rayon::prelude::*;
 use stereotype_calib::{
     Camera, ChessboardParams, DistortionModel, MonoCalibParams, StereoCalibParams, View,
     calibrate_mono, calibrate_stereo, chessboard_points, find_chessboard,
@@ -101,24 +108,32 @@ fn stereo_exact_data_recovers_baseline() {
     assert!(s.rms_px < 1e-6);
 }
 
-/// Renders the board (white margin of one square) through a pinhole camera, 4×4 supersampled.
-fn render(cam: &Camera, pose: &Pose) -> Image<u8> {
+/// Renders the board (white margin of one square) through a pinhole camera, `ss`×`ss`
+/// supersampled (box filter), rounded to 8 bits.
+fn render(cam: &Camera, pose: &Pose, ss: usize) -> Image<u8> {
     let inv = pose.inverse();
     let kinv = cam.k().try_inverse().unwrap();
+    // The board-frame ray of pixel (px, py) is r0 + px·rx + py·ry (linear in the pixel).
+    let r0 = inv.rotate(&(kinv * Vector3::new(0.0, 0.0, 1.0)));
+    let rx = inv.rotate(&(kinv * Vector3::new(1.0, 0.0, 0.0)));
+    let ry = inv.rotate(&(kinv * Vector3::new(0.0, 1.0, 0.0)));
+    let o = inv.translation;
+    let step = 1.0 / ss as f64;
     Image::from_fn(640, 480, |x, y| {
         let mut acc = 0u32;
-        for sy in 0..4 {
-            for sx in 0..4 {
-                let px = x as f64 - 0.375 + sx as f64 * 0.25;
-                let py = y as f64 - 0.375 + sy as f64 * 0.25;
-                let ray = inv.rotate(&(kinv * Vector3::new(px, py, 1.0)));
-                let o = inv.translation;
+        for sy in 0..ss {
+            let py = y as f64 - 0.5 + (sy as f64 + 0.5) * step;
+            for sx in 0..ss {
+                let px = x as f64 - 0.5 + (sx as f64 + 0.5) * step;
+                let ray = r0 + rx * px + ry * py;
                 let t = -o.z / ray.z;
-                let p = o + ray * t;
                 // Board squares: corners of the 9×6 inner grid at multiples of 25 mm; squares
                 // from -25 to 250 (x) and -25 to 150 (y); a white margin of 25 mm around.
-                let (u, v) = (p.x / 25.0 + 1.0, p.y / 25.0 + 1.0);
-                let val = if (0.0..10.0).contains(&u) && (0.0..7.0).contains(&v) {
+                let (u, v) = (
+                    (o.x + ray.x * t) / 25.0 + 1.0,
+                    (o.y + ray.y * t) / 25.0 + 1.0,
+                );
+                acc += if (0.0..10.0).contains(&u) && (0.0..7.0).contains(&v) {
                     if (u.floor() as i64 + v.floor() as i64) % 2 == 0 {
                         20
                     } else {
@@ -129,10 +144,9 @@ fn render(cam: &Camera, pose: &Pose) -> Image<u8> {
                 } else {
                     90
                 };
-                acc += val;
             }
         }
-        (acc / 16) as u8
+        (f64::from(acc) / (ss * ss) as f64).round() as u8
     })
 }
 
@@ -141,8 +155,10 @@ fn rendered_boards_recover_pinhole_intrinsics() {
     let truth = Camera::pinhole(600.0, 598.0, 318.0, 243.0);
     let obj = chessboard_points(9, 6, 25.0);
     let mut v = Vec::new();
-    for p in &poses() {
-        let img = render(&truth, p);
+    // 8×8 supersampling: with the former 4×4 (and truncation to 8 bits) the renders' own
+    // aliasing biased the corners enough to move fx by 2e-3.
+    let imgs: Vec<Image<u8>> = poses().par_iter().map(|p| render(&truth, p, 8)).collect();
+    for (p, img) in poses().iter().zip(&imgs) {
         let c: Vec<Point2<f64>> = find_chessboard(&img.view(), &ChessboardParams::default())
             .unwrap()
             .unwrap();
@@ -164,7 +180,24 @@ fn rendered_boards_recover_pinhole_intrinsics() {
         ..Default::default()
     };
     let cal = calibrate_mono(&v, Size::new(640, 480), &p, None).unwrap();
-    for (g, t) in cal.camera.params()[..4].iter().zip(&truth.params()[..4]) {
-        assert!((g - t).abs() <= 3e-3 * t, "{g} vs {t} (rms {})", cal.rms_px);
+    let (g, t) = (cal.camera.params(), truth.params());
+    for k in 0..2 {
+        assert!(
+            (g[k] - t[k]).abs() <= 1e-3 * t[k],
+            "{} vs {} (rms {})",
+            g[k],
+            t[k],
+            cal.rms_px
+        );
+    }
+    // The principal point to 1e-3 of the focal length (the same angular precision).
+    for k in 2..4 {
+        assert!(
+            (g[k] - t[k]).abs() <= 1e-3 * t[0],
+            "{} vs {} (rms {})",
+            g[k],
+            t[k],
+            cal.rms_px
+        );
     }
 }

@@ -35,6 +35,11 @@ enum Command {
     Rectify(cmd::rectify::Args),
     Undistort(cmd::undistort::Args),
     Simulate(cmd::simulate::Args),
+    Type(cmd::type_cmd::Args),
+    Demo(cmd::demo::Args),
+    Dataset(cmd::dataset::Args),
+    Train(cmd::train::Args),
+    Layout(cmd::layout::Args),
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -52,6 +57,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Rectify(a) => cmd::rectify::run(a),
         Command::Undistort(a) => cmd::undistort::run(a),
         Command::Simulate(a) => cmd::simulate::run(a),
+        Command::Type(a) => cmd::type_cmd::run(a),
+        Command::Demo(a) => cmd::demo::run(a),
+        Command::Dataset(a) => cmd::dataset::run(a),
+        Command::Train(a) => cmd::train::run(a),
+        Command::Layout(a) => cmd::layout::run(a),
     }
 }
 

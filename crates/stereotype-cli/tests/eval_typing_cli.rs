@@ -58,7 +58,7 @@ fn scores_events_against_truth() {
     assert!((o["false_per_100"].as_f64().unwrap() - 100.0 / 3.0).abs() < 1e-9);
     assert_eq!(o["latency_median_frames"], 1.0);
     assert_eq!(o["latency_p95_frames"], 2.0);
-    assert!(String::from_utf8_lossy(&out.stdout).contains("typed: \"Tgj\""));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("typed \"Tgj\""));
 }
 
 #[test]

@@ -40,7 +40,16 @@ fn allowed() -> BTreeMap<&'static str, BTreeSet<&'static str>> {
                 "stereotype-layout",
             ],
         ),
-        ("stereotype-learn", &["stereotype-core"]),
+        (
+            "stereotype-learn",
+            &[
+                "stereotype-core",
+                "stereotype-layout",
+                "stereotype-geom",
+                "stereotype-calib",
+                "stereotype-stereo",
+            ],
+        ),
         (
             "stereotype-typing",
             &[

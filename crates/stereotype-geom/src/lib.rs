@@ -11,14 +11,19 @@
 //! - `homography`: normalised DLT and nonlinear refinement.
 //! - `lm`: a generic dense Levenberg–Marquardt solver.
 //!
-//! Robust estimation (RANSAC, fundamental/essential matrices, PnP, triangulation, planes, rigid
-//! alignment) lives in further modules of this crate.
+//! - `essential`: five-point essential matrix, robust `find_essential`, `recover_pose`.
+//! - `pnp`: P3P, EPnP, LM refinement, `solve_pnp`, `solve_pnp_ransac` (`cam_from_world`).
+//!
+//! Robust estimation (RANSAC, fundamental matrices, triangulation, planes, rigid alignment)
+//! lives in further modules of this crate.
 
 pub mod error;
+pub mod essential;
 pub mod fundamental;
 pub mod homography;
 pub mod lm;
 pub mod plane;
+pub mod pnp;
 pub mod pose;
 pub mod ransac;
 pub mod rigid;

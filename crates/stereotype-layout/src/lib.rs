@@ -30,6 +30,7 @@ mod error;
 mod finger;
 mod import;
 mod labels;
+pub mod print;
 
 use std::path::Path;
 

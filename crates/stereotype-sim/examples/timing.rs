@@ -18,15 +18,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let sc = stereotype_sim::Scenario::resolve(&name)?;
     let sim = stereotype_sim::Simulator::new(&sc, None)?;
     let (t, c) = (std::time::Instant::now(), cpu_s());
+    // FNV-1a over every rendered byte: the same number before and after a renderer change
+    // shows the output is bit-identical.
+    let mut hash = 0xcbf2_9ce4_8422_2325u64;
     for i in 0..n {
-        let _ = sim.render((i * 7) % sim.frames);
+        let f = sim.render((i * 7) % sim.frames);
+        for row in f.left.rows().chain(f.right.rows()) {
+            for b in row.iter().flatten() {
+                hash = (hash ^ u64::from(*b)).wrapping_mul(0x100_0000_01b3);
+            }
+        }
     }
     let (wall, cpu) = (
         t.elapsed().as_secs_f64() / n as f64,
         (cpu_s() - c) / n as f64,
     );
     println!(
-        "{name}: {}x{} {} spp: {:.1} ms wall, {:.1} ms CPU per stereo frame ({} threads)",
+        "{name}: {}x{} {} spp: {:.1} ms wall, {:.1} ms CPU per stereo frame ({} threads), output hash {hash:016x}",
         sim.rig.left.width,
         sim.rig.left.height,
         sc.sensor.spp,

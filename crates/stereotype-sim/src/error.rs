@@ -49,6 +49,16 @@ pub enum SimError {
         /// The operating-system error.
         source: std::io::Error,
     },
+    /// A parameter of an API call is out of range.
+    #[error("parameter `{name}` = {got}: expected {expected}")]
+    InvalidParam {
+        /// The parameter.
+        name: &'static str,
+        /// The value given.
+        got: String,
+        /// The allowed range.
+        expected: &'static str,
+    },
     /// An error from the layout crate.
     #[error(transparent)]
     Layout(#[from] stereotype_layout::LayoutError),

@@ -28,6 +28,8 @@
 //! The camera model here is the simulator's own (pinhole + Brown–Conrady, OpenCV's
 //! conventions); it does not depend on `stereotype-calib`.
 
+pub mod cache;
+pub mod calibration;
 pub mod camera;
 mod error;
 pub mod hand;

@@ -15,11 +15,11 @@ use crate::camera::Camera;
 use crate::math::{M3, V3, v3};
 use crate::rng::hash_uniform2;
 use crate::scenario::Scenario;
-use crate::scene::{DynScene, Mat, Rgb, StaticScene, desk_pattern};
+use crate::scene::{DynScene, Hit, Mat, Rgb, StaticScene, desk_pattern};
 
 /// Rows per rayon task: 8 rows of 640 px × 4 spp is about 20 k rays, enough to amortise
 /// scheduling, and small enough to balance 2–16 threads on 480 rows.
-const ROWS_PER_BAND: usize = 8;
+pub(crate) const ROWS_PER_BAND: usize = 8;
 
 /// Entries of the gamma table (indexed by √linear: the darkest step is 1/LUT_N² linear).
 const LUT_N: usize = 4096;
@@ -34,12 +34,12 @@ pub struct View {
     /// Camera centre in the keyboard frame.
     pub origin: V3,
     /// `spp` unit directions per pixel (keyboard frame), row-major, as f32 to halve memory.
-    dirs: Vec<[f32; 3]>,
+    pub(crate) dirs: Vec<[f32; 3]>,
     /// Pixel-centre directions (for depth).
     centre_dirs: Vec<[f32; 3]>,
     /// Rotation keyboard → this camera (for depth along its optical axis).
     cam_from_kb: M3,
-    spp: usize,
+    pub(crate) spp: usize,
 }
 
 /// Sub-pixel offsets of sample `i` of `n` (a 2×2 grid for 4, an R2 low-discrepancy lattice
@@ -135,17 +135,17 @@ impl View {
 /// Light and sensor settings, resolved from the scenario.
 #[derive(Clone, Debug)]
 pub struct Shading {
-    intensity: f32,
-    ambient: f32,
+    pub(crate) intensity: f32,
+    pub(crate) ambient: f32,
     drift: f32,
-    exposure: f32,
+    pub(crate) exposure: f32,
     read_noise: f32,
     shot_noise: f32,
-    jpeg: u8,
+    pub(crate) jpeg: u8,
     /// Gamma encoding table indexed by √linear (fine steps in the dark, where gamma is steep).
     lut: Vec<u8>,
     /// Light directions for the soft shadows, one per sample slot.
-    disc: Vec<V3>,
+    pub(crate) disc: Vec<V3>,
     /// Seconds of shutter opening (motion blur span) and instants sampled in it.
     pub shutter_s: f64,
     /// Distinct instants per frame.
@@ -238,7 +238,7 @@ pub struct FrameScene<'a> {
     pub index: u64,
 }
 
-fn shade(
+pub(crate) fn shade(
     world: &StaticScene,
     dy: &DynScene,
     sh: &Shading,
@@ -248,12 +248,19 @@ fn shade(
     spp: usize,
 ) -> (Rgb, f64) {
     let Some(hit) = world.trace(dy, o, d, 1e7) else {
-        return ([0.05, 0.05, 0.06], f64::NAN);
+        return (SKY, f64::NAN);
     };
-    let p = o + d * hit.t;
-    let n = hit.n;
-    let (albedo, gloss, wrap): (Rgb, f32, f32) = match hit.mat {
-        Mat::Marker => return ([4.0, 4.0, 4.0], hit.t),
+    (shade_hit(world, dy, sh, o, d, &hit, sample, spp), hit.t)
+}
+
+/// The colour of rays that hit nothing.
+pub(crate) const SKY: Rgb = [0.05, 0.05, 0.06];
+
+/// What a surface point looks like before lighting: albedo, gloss and wrap (the light that
+/// wraps around a curved surface, skin's subsurface look); `None` for emissive markers.
+pub(crate) fn surface(world: &StaticScene, p: V3, mat: Mat) -> Option<(Rgb, f32, f32)> {
+    Some(match mat {
+        Mat::Marker => return None,
         Mat::Desk => {
             let g = desk_pattern(world.seed, p.x, p.y, world.desk_scale);
             let k = 1.0 + world.desk_texture * g;
@@ -295,26 +302,88 @@ fn shade(
             (c, world.gloss, 0.0)
         }
         Mat::Skin => (world.skin, 0.08, 0.35),
-    };
-    // Soft shadow: the samples of a pixel aim at points spread over the light's disc. The choice
-    // depends on the sample index only, so both views see the same penumbra (no dithering that
-    // would differ between the cameras and bias stereo matching).
+    })
+}
+
+/// The light direction of sample `sample` of `spp`.
+///
+/// Soft shadow: the samples of a pixel aim at points spread over the light's disc. The choice
+/// depends on the sample index only, so both views see the same penumbra (no dithering that
+/// would differ between the cameras and bias stereo matching).
+#[inline]
+pub(crate) fn light_dir(sh: &Shading, sample: usize, spp: usize) -> V3 {
     let slot = (sample * sh.disc.len() / spp.max(1)) % sh.disc.len();
-    let l = sh.disc[slot];
+    sh.disc[slot]
+}
+
+/// The unshadowed diffuse factor `max((n·l + wrap) / (1 + wrap), 0)` (f32) and whether the
+/// point can be lit at all (`n·l > −wrap`).
+#[inline]
+pub(crate) fn diffuse_term(n: V3, l: V3, wrap: f32) -> (f32, bool) {
     let ndl = n.dot(l) as f32;
-    let lit = if ndl > -wrap && !world.occluded(dy, p + n * 0.05, l) {
-        1.0
-    } else {
-        0.0
-    };
-    let diffuse = ((ndl + wrap) / (1.0 + wrap)).max(0.0) * lit;
+    (((ndl + wrap) / (1.0 + wrap)).max(0.0), ndl > -wrap)
+}
+
+/// The Blinn–Phong highlight of a lit point seen along `d`.
+#[inline]
+pub(crate) fn specular(sh: &Shading, n: V3, l: V3, d: V3, gloss: f32) -> f32 {
+    let h = (l - d).normalized();
+    (n.dot(h).max(0.0) as f32).powi(40) * gloss * sh.intensity
+}
+
+/// The lit colour from the terms above; `spec` is added only when lit and glossy.
+#[inline]
+pub(crate) fn combine(sh: &Shading, albedo: Rgb, dmax: f32, spec: Option<f32>, lit: bool) -> Rgb {
+    let lit = if lit { 1.0 } else { 0.0 };
+    let diffuse = dmax * lit;
     let mut c = albedo.map(|a| a * (sh.ambient + sh.intensity * diffuse));
-    if gloss > 0.0 && lit > 0.0 {
-        let h = (l - d).normalized();
-        let s = (n.dot(h).max(0.0) as f32).powi(40) * gloss * sh.intensity;
-        c = c.map(|v| v + s);
+    if let Some(s) = spec {
+        if lit > 0.0 {
+            c = c.map(|v| v + s);
+        }
     }
-    (c, hit.t)
+    c
+}
+
+/// The colour of a ray `o + t·d` that hit `hit`, with its shadow ray toward the light.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn shade_hit(
+    world: &StaticScene,
+    dy: &DynScene,
+    sh: &Shading,
+    o: V3,
+    d: V3,
+    hit: &Hit,
+    sample: usize,
+    spp: usize,
+) -> Rgb {
+    shade_hit_in(world, dy, sh, o, d, hit, sample, spp, None)
+}
+
+/// As [`shade_hit`], the shadow ray testing only the capsules in `shadow_masks` (see
+/// [`StaticScene::occluded_in`]).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn shade_hit_in(
+    world: &StaticScene,
+    dy: &DynScene,
+    sh: &Shading,
+    o: V3,
+    d: V3,
+    hit: &Hit,
+    sample: usize,
+    spp: usize,
+    shadow_masks: Option<&[u32]>,
+) -> Rgb {
+    let p = o + d * hit.t;
+    let n = hit.n;
+    let Some((albedo, gloss, wrap)) = surface(world, p, hit.mat) else {
+        return [4.0, 4.0, 4.0];
+    };
+    let l = light_dir(sh, sample, spp);
+    let (dmax, can_lit) = diffuse_term(n, l, wrap);
+    let lit = can_lit && !world.occluded_in(dy, p + n * 0.05, l, shadow_masks);
+    let spec = (gloss > 0.0 && lit).then(|| specular(sh, n, l, d, gloss));
+    combine(sh, albedo, dmax, spec, lit)
 }
 
 /// Renders one view of a frame into `out` (RGB8).
@@ -328,9 +397,7 @@ pub fn render_view(
     let (w, spp) = (view.width, view.spp);
     let nts = fs.states.len().max(1);
     let drift = sh.drift_at(fs.t) * sh.exposure;
-    let key0 = crate::rng::mix(
-        sh.seed ^ fs.index.wrapping_mul(0x1000_0001) ^ cam_id.wrapping_mul(0x5151_5151),
-    );
+    let key0 = noise_key(sh, fs.index, cam_id);
     out.par_row_bands_mut(ROWS_PER_BAND)
         .for_each(|(y0, mut band)| {
             for by in 0..band.height() {
@@ -352,25 +419,39 @@ pub fn render_view(
                             acc[k] += c[k];
                         }
                     }
-                    let inv = 1.0 / spp as f32;
-                    let mut o = [0u8; 3];
-                    for k in 0..3 {
-                        let lin = acc[k] * inv * drift;
-                        let (u1, u2) = hash_uniform2(pkey.wrapping_add(k as u64 * 0x632B_E59B));
-                        let g = gauss(u1, u2);
-                        let sigma = (sh.read_noise * sh.read_noise
-                            + sh.shot_noise * sh.shot_noise * lin.clamp(0.0, 1.0))
-                        .sqrt();
-                        let v = (lin + sigma * g).clamp(0.0, 1.0);
-                        o[k] = sh.encode(v);
-                    }
-                    *px = o;
+                    *px = sensor(sh, acc, spp, drift, pkey);
                 }
             }
         });
     if sh.jpeg > 0 {
         jpeg_round_trip(out, sh.jpeg);
     }
+}
+
+/// The noise key of frame `index` in camera `cam_id`; pixel `i` (row-major) uses
+/// `key0 ^ i·0x9E3779B9`.
+#[inline]
+pub(crate) fn noise_key(sh: &Shading, index: u64, cam_id: u64) -> u64 {
+    crate::rng::mix(sh.seed ^ index.wrapping_mul(0x1000_0001) ^ cam_id.wrapping_mul(0x5151_5151))
+}
+
+/// The sensor: mean of the `spp` samples' sum `acc`, light drift and exposure, shot and read
+/// noise from the pixel's hash key, then gamma to 8 bits.
+#[inline]
+pub(crate) fn sensor(sh: &Shading, acc: Rgb, spp: usize, drift: f32, pkey: u64) -> Rgb8 {
+    let inv = 1.0 / spp as f32;
+    let mut o = [0u8; 3];
+    for k in 0..3 {
+        let lin = acc[k] * inv * drift;
+        let (u1, u2) = hash_uniform2(pkey.wrapping_add(k as u64 * 0x632B_E59B));
+        let g = gauss(u1, u2);
+        let sigma = (sh.read_noise * sh.read_noise
+            + sh.shot_noise * sh.shot_noise * lin.clamp(0.0, 1.0))
+        .sqrt();
+        let v = (lin + sigma * g).clamp(0.0, 1.0);
+        o[k] = sh.encode(v);
+    }
+    o
 }
 
 /// The depth along the optical axis of every pixel-centre ray of `view` in the scene `state`
@@ -400,7 +481,7 @@ fn gauss(u1: f32, u2: f32) -> f32 {
     (-2.0 * u1.max(1e-7).ln()).sqrt() * (std::f32::consts::TAU * u2).cos()
 }
 
-fn jpeg_round_trip(img: &mut Image<Rgb8>, quality: u8) {
+pub(crate) fn jpeg_round_trip(img: &mut Image<Rgb8>, quality: u8) {
     use image::ImageEncoder;
     let (w, h) = (img.width(), img.height());
     let mut raw = Vec::with_capacity(w * h * 3);

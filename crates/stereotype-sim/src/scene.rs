@@ -463,6 +463,14 @@ fn capsule_normal(p: V3, c: &Capsule) -> V3 {
 impl StaticScene {
     /// The nearest hit of the ray `o + t·d` (|d| = 1) before `tmax`.
     pub(crate) fn trace(&self, dy: &DynScene, o: V3, d: V3, tmax: f64) -> Option<Hit> {
+        let stat = self.trace_static(&dy.key_depth, o, d, tmax);
+        let tbest = stat.map_or(tmax, |h| h.t);
+        self.trace_dynamic(dy, o, d, tbest).or(stat)
+    }
+
+    /// The nearest hit on the static geometry (desk, case, caps with their depths `key_depth`,
+    /// 0 where missing) before `tmax`.
+    pub(crate) fn trace_static(&self, key_depth: &[f64], o: V3, d: V3, tmax: f64) -> Option<Hit> {
         let mut best: Option<Hit> = None;
         let mut tbest = tmax;
         // Desk plane.
@@ -510,7 +518,7 @@ impl StaticScene {
                     );
                     for &bi in &ids[..n] {
                         let bx = &self.boxes[bi as usize];
-                        let top = dy.key_depth.get(bx.key).copied().unwrap_or(0.0);
+                        let top = key_depth.get(bx.key).copied().unwrap_or(0.0);
                         if let Some((t, nn)) = ray_box(
                             o,
                             d,
@@ -529,16 +537,49 @@ impl StaticScene {
                 }
             }
         }
+        best
+    }
+
+    /// The nearest hit on the moving geometry (hands, markers) before `tbest`, if any: with
+    /// `tbest` the static hit's distance, [`StaticScene::trace`] is this hit or else the static one.
+    pub(crate) fn trace_dynamic(&self, dy: &DynScene, o: V3, d: V3, tmax: f64) -> Option<Hit> {
+        self.trace_dynamic_in(dy, o, d, tmax, None)
+    }
+
+    /// As [`StaticScene::trace_dynamic`], testing only the capsules in `masks` (one bit mask per
+    /// group, hands in order; capsules past the 32nd are always tested). When the capsules left
+    /// out cannot be hit by this ray, the result is bit-identical to the full test: the same
+    /// tests run in the same order with the same running distance.
+    pub(crate) fn trace_dynamic_in(
+        &self,
+        dy: &DynScene,
+        o: V3,
+        d: V3,
+        tmax: f64,
+        masks: Option<&[u32]>,
+    ) -> Option<Hit> {
+        let mut best: Option<Hit> = None;
+        let mut tbest = tmax;
+        let mut gi = 0;
         // Hands: hand sphere, then group spheres, then capsules.
         for hg in &dy.hands {
+            let hm = masks.map(|m| &m[gi..gi + hg.groups.len()]);
+            gi += hg.groups.len();
+            if hm.is_some_and(|m| m.iter().all(|&b| b == 0)) {
+                continue;
+            }
             if !sphere_maybe(o, d, hg.c, hg.r, tbest) {
                 continue;
             }
-            for g in &hg.groups {
-                if !sphere_maybe(o, d, g.c, g.r, tbest) {
+            for (k, g) in hg.groups.iter().enumerate() {
+                let gm = hm.map_or(u32::MAX, |m| m[k]);
+                if gm == 0 || !sphere_maybe(o, d, g.c, g.r, tbest) {
                     continue;
                 }
-                for cap in &g.caps {
+                for (ci, cap) in g.caps.iter().enumerate() {
+                    if ci < 32 && gm & (1 << ci) == 0 {
+                        continue;
+                    }
                     if let Some(t) = capsule_hit(o, d, cap) {
                         if t < tbest {
                             tbest = t;
@@ -571,15 +612,26 @@ impl StaticScene {
         best
     }
 
-    /// Whether anything that casts shadows (the hands) blocks the ray toward the light.
-    pub(crate) fn occluded(&self, dy: &DynScene, o: V3, d: V3) -> bool {
+    /// Whether anything that casts shadows (the hands) blocks the ray toward the light, testing
+    /// only the capsules in `masks` (as in [`StaticScene::trace_dynamic_in`]; `None`: all).
+    pub(crate) fn occluded_in(&self, dy: &DynScene, o: V3, d: V3, masks: Option<&[u32]>) -> bool {
+        let mut gi = 0;
         for hg in &dy.hands {
+            let hm = masks.map(|m| &m[gi..gi + hg.groups.len()]);
+            gi += hg.groups.len();
+            if hm.is_some_and(|m| m.iter().all(|&b| b == 0)) {
+                continue;
+            }
             if !sphere_maybe(o, d, hg.c, hg.r, f64::INFINITY) {
                 continue;
             }
-            for g in &hg.groups {
-                if sphere_maybe(o, d, g.c, g.r, f64::INFINITY)
-                    && g.caps.iter().any(|cap| capsule_hit(o, d, cap).is_some())
+            for (k, g) in hg.groups.iter().enumerate() {
+                let gm = hm.map_or(u32::MAX, |m| m[k]);
+                if gm != 0
+                    && sphere_maybe(o, d, g.c, g.r, f64::INFINITY)
+                    && g.caps.iter().enumerate().any(|(ci, cap)| {
+                        (ci >= 32 || gm & (1 << ci) != 0) && capsule_hit(o, d, cap).is_some()
+                    })
                 {
                     return true;
                 }

@@ -6,6 +6,7 @@ use stereotype_core::{Image, Rgb8};
 use stereotype_layout::{Finger, Layout};
 
 use crate::SimError;
+use crate::cache::{StaticCache, render_view_cached};
 use crate::camera::{Camera, Rectification, Rig};
 use crate::math::{M3, Pose, V3, v3};
 use crate::render::{FrameScene, Shading, View, render_depth, render_view, visible};
@@ -101,10 +102,12 @@ pub struct Simulator {
     /// Number of frames.
     pub frames: usize,
     world: StaticScene,
-    shading: Shading,
-    left_view: View,
-    right_view: View,
+    pub(crate) shading: Shading,
+    pub(crate) left_view: View,
+    pub(crate) right_view: View,
     right_from_kb: Pose,
+    /// Static-scene caches of both views (`None`: every ray is traced in full).
+    caches: Option<Box<(StaticCache, StaticCache)>>,
 }
 
 fn camera(spec: &CameraSpec, w: usize, h: usize, right: bool) -> Camera {
@@ -199,6 +202,10 @@ impl Simulator {
         let left_view = View::distorted(&left, kb_from_cam.r, kb_from_cam.t, spp);
         let kb_from_right = right_from_kb.inverse();
         let right_view = View::distorted(&right, kb_from_right.r, kb_from_right.t, spp);
+        let caches = Some(Box::new((
+            StaticCache::new(&left_view, &world, &shading),
+            StaticCache::new(&right_view, &world, &shading),
+        )));
         Ok(Simulator {
             scenario: sc,
             layout,
@@ -211,7 +218,31 @@ impl Simulator {
             left_view,
             right_view,
             right_from_kb,
+            caches,
         })
+    }
+
+    /// The same simulator without the static-scene cache: every sample ray is traced in full
+    /// (the reference the cached renderer is tested against; same output, slower).
+    #[must_use]
+    pub fn without_cache(mut self) -> Simulator {
+        self.caches = None;
+        self
+    }
+
+    /// Renders both views of the frame scene `fs` with `sh`, through the caches when present.
+    fn render_pair(&self, fs: &FrameScene<'_>, sh: &Shading) -> (Image<Rgb8>, Image<Rgb8>) {
+        let (w, h) = (self.rig.left.width, self.rig.left.height);
+        let mut left = Image::<Rgb8>::new(w, h);
+        let mut right = Image::<Rgb8>::new(w, h);
+        if let Some(c) = &self.caches {
+            render_view_cached(&self.left_view, &c.0, fs, sh, 0, &mut left);
+            render_view_cached(&self.right_view, &c.1, fs, sh, 1, &mut right);
+        } else {
+            render_view(&self.left_view, fs, sh, 0, &mut left);
+            render_view(&self.right_view, fs, sh, 1, &mut right);
+        }
+        (left, right)
     }
 
     /// Time of frame `i` in seconds.
@@ -286,11 +317,7 @@ impl Simulator {
             t,
             index: i as u64,
         };
-        let (w, h) = (self.rig.left.width, self.rig.left.height);
-        let mut left = Image::<Rgb8>::new(w, h);
-        let mut right = Image::<Rgb8>::new(w, h);
-        render_view(&self.left_view, &fs, &sh, 0, &mut left);
-        render_view(&self.right_view, &fs, &sh, 1, &mut right);
+        let (left, right) = self.render_pair(&fs, &sh);
         if let Some(d) = depth {
             let mut st = self.state_at(t);
             st.markers = markers.to_vec();
@@ -315,12 +342,7 @@ impl Simulator {
             t: self.frame_time(i),
             index: i as u64,
         };
-        let (w, h) = (self.rig.left.width, self.rig.left.height);
-        let mut left = Image::<Rgb8>::new(w, h);
-        let mut right = Image::<Rgb8>::new(w, h);
-        render_view(&self.left_view, &fs, &sh, 0, &mut left);
-        render_view(&self.right_view, &fs, &sh, 1, &mut right);
-        (left, right)
+        self.render_pair(&fs, &sh)
     }
 
     /// The left depth map of a scene state (mm along the optical axis, NaN where empty).

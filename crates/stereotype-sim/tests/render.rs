@@ -7,13 +7,19 @@
 //!   to an ellipse whose centre is off the projected centre by about (r/Z)²·|x − c| ≈ 0.1 px here
 //!   (r ≈ 9 mm, Z ≈ 450 mm, |x − c| < 200 px); coverage is measured exactly (gamma 1, no noise,
 //!   16 samples per pixel quantise it to 1/16), the rest is 8-bit rounding.
-//! - Disparity of the rendered rectified pair vs the exact `f·B/Z`: the issue's 0.05 px for the
-//!   median (asserted < 0.02) and the 80th percentile; the worst windows are bounded at 0.25 px
-//!   (outliers of 0.06–0.19 px in 4 of 33 windows remain unexplained).
+//! - Disparity of the rendered rectified pair vs the exact `f·B/Z`: the issue's 0.05 px for
+//!   every window (measured max 0.011 px, median 0.005 px over 33 windows).
 //!   Sub-pixel matching is Lucas–Kanade with an affine disparity model on 21×21 windows of pure
 //!   desk texture: a plane's disparity is exactly affine in a rectified pair, so the fit is
 //!   unbiased and what remains is the renderer's sampling (16 samples per pixel) and 8-bit
-//!   rounding. The desk texture is made coarse enough not to alias at the far edge.
+//!   rounding. Two things had to go for the bound to hold (docs/algorithms/sim.md, "Disparity
+//!   ground truth"): bilinear interpolation of the right image, which pixel-locks sub-pixel
+//!   matches on near-Nyquist texture (errors of 0.06–0.18 px in 5 of 33 windows; windowed
+//!   sinc interpolation brings them under 0.065 px), and a desk grain fine enough to alias at
+//!   the far edge (texture scale 14 → 18 mm brings the last one to 0.011 px). Neither shadows
+//!   (lighting off: same errors), nor the soft-shadow sampling (hard light: same), nor the
+//!   samples per pixel (64 instead of 16: same) changed the outliers, so the renderer's ground
+//!   truth and its pixel-centre convention are right.
 //! - Determinism: byte equality.
 
 use stereotype_core::{Image, Rgb8};
@@ -127,12 +133,31 @@ fn gray(img: &Image<Rgb8>) -> Image<f32> {
     img.map(|p| 0.299 * f32::from(p[0]) + 0.587 * f32::from(p[1]) + 0.114 * f32::from(p[2]))
 }
 
-fn bilinear(img: &Image<f32>, x: f64, y: usize) -> f32 {
+/// The right image at `(x, y)` by windowed-sinc interpolation along the row (14 taps, a sinc
+/// window of 7 px; indices clamped at the borders). Bilinear interpolation is not good enough
+/// here: on texture with energy near the Nyquist rate it biases sub-pixel matches toward whole
+/// pixels ("pixel locking") by up to 0.18 px, which is the matcher's error, not the renderer's.
+fn interp(img: &Image<f32>, x: f64, y: usize) -> f32 {
     let x0 = x.floor();
-    let t = (x - x0) as f32;
-    let i = x0 as usize;
+    let t = x - x0;
+    let i = x0 as isize;
     let r = img.row(y);
-    r[i] * (1.0 - t) + r[i + 1] * t
+    let sinc = |z: f64| {
+        if z.abs() < 1e-9 {
+            1.0
+        } else {
+            let a = std::f64::consts::PI * z;
+            a.sin() / a
+        }
+    };
+    let (mut v, mut ws) = (0.0, 0.0);
+    for j in -6..=7isize {
+        let s = t - j as f64;
+        let w = sinc(s) * sinc(s / 7.0);
+        v += f64::from(r[(i + j).clamp(0, r.len() as isize - 1) as usize]) * w;
+        ws += w;
+    }
+    (v / ws) as f32
 }
 
 /// Lucas–Kanade refinement of the disparity at (x, y) with an affine disparity model over the
@@ -148,8 +173,8 @@ fn lk(l: &Image<f32>, r: &Image<f32>, x: usize, y: usize, d0: f64, half: usize) 
                 let (dx, dy) = (xx as f64 - x as f64, yy as f64 - y as f64);
                 let d = p[0] + p[1] * dx + p[2] * dy;
                 let xr = xx as f64 - d;
-                let rv = f64::from(bilinear(r, xr, yy));
-                let gx = 0.5 * f64::from(bilinear(r, xr + 1.0, yy) - bilinear(r, xr - 1.0, yy));
+                let rv = f64::from(interp(r, xr, yy));
+                let gx = 0.5 * f64::from(interp(r, xr + 1.0, yy) - interp(r, xr - 1.0, yy));
                 let e = f64::from(l.row(yy)[xx]) - rv;
                 // ∂(L − R(x − d))/∂p = gx · [1, dx, dy].
                 let j = [gx, gx * dx, gx * dy];
@@ -195,8 +220,9 @@ fn rendered_disparity_matches_rectified_truth() {
     let mut sc = small(320, 240);
     sc.typist.start_delay_s = 5.0; // hands stay at rest, far from the windows below
     // Texture band-limited for the pixel grid: at the far edge of the desk 1 px ≈ 2 mm, and
-    // finer grain would alias, which no matcher can undo.
-    sc.desk.texture_scale_mm = 14.0;
+    // the finest noise octave has cells of 0.35 × scale; at 14 mm (2.5 px cells) it aliases,
+    // which no matcher can undo (0.06 px left at the far corner even with sinc interpolation).
+    sc.desk.texture_scale_mm = 18.0;
     let sim = Simulator::new(&sc, Some(2)).unwrap();
     let rf = sim.render_rectified(0, 16);
     let (l, r) = (gray(&rf.left), gray(&rf.right));
@@ -254,15 +280,14 @@ fn rendered_disparity_matches_rectified_truth() {
     errs.sort_by(f64::total_cmp);
     let n = errs.len();
     let (median, p80, max) = (errs[n / 2], errs[n * 8 / 10], errs[n - 1]);
-    // The issue's bound holds for the median and for 80 % of the windows; a few windows (4 of
-    // 33 with seed 2) reach 0.06–0.19 px for a reason not yet found.
+    // The issue's bound holds for every window (measured: median 0.005, max 0.011 px).
     assert!(
-        median < 0.02,
+        median < 0.01,
         "median disparity error {median:.4} px over {n} windows"
     );
-    assert!(p80 < 0.05, "80th percentile {p80:.4} px over {n} windows");
+    assert!(p80 < 0.02, "80th percentile {p80:.4} px over {n} windows");
     assert!(
-        max < 0.25,
+        max < 0.05,
         "max disparity error {max:.4} px over {n} windows"
     );
 }

@@ -1,4 +1,7 @@
-//! Runs a matcher repeatedly on one pair (for profilers): `run_pair L R bm|sgm3|sgm5|sgm8 NDISP N`.
+//! Runs a matcher on one pair, one warm-up frame then N timed ones (for profilers and
+//! `benches/opencv_cpu_bench.py`): `run_pair L R bm|sgm3|sgm5|sgm8 NDISP N`.
+//! Prints wall and process CPU milliseconds per frame (CPU time from `/proc/self/stat` on Linux:
+//! on a loaded machine, CPU time of a 1-thread run is the steadier figure).
 use stereotype_stereo::{BlockMatchParams, BlockMatcher, SgmMatcher, SgmParams, SgmPaths};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -17,14 +20,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "sgm8" => Some(SgmPaths::Eight),
         _ => None,
     };
-    let t = std::time::Instant::now();
+    // The timer (wall and CPU) starts after the first, warm-up frame of the matcher.
+    let mut cpu0 = 0.0;
+    let mut t = std::time::Instant::now();
     if let Some(paths) = paths {
         let mut m = SgmMatcher::new(SgmParams {
             num_disparities: nd,
             paths,
             ..Default::default()
         })?;
-        for _ in 0..n {
+        for i in 0..=n {
+            if i == 1 {
+                (cpu0, t) = (cpu_ms(), std::time::Instant::now());
+            }
             m.compute(&l.view(), &r.view(), &mut out.view_mut())?;
         }
     } else {
@@ -37,13 +45,31 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             ..Default::default()
         };
         let mut m = BlockMatcher::new(p)?;
-        for _ in 0..n {
+        for i in 0..=n {
+            if i == 1 {
+                (cpu0, t) = (cpu_ms(), std::time::Instant::now());
+            }
             m.compute(&l.view(), &r.view(), &mut out.view_mut())?;
         }
     }
     eprintln!(
-        "{:.2} ms per frame",
-        t.elapsed().as_secs_f64() * 1e3 / n as f64
+        "{:.2} ms per frame, {:.2} CPU ms per frame",
+        t.elapsed().as_secs_f64() * 1e3 / n as f64,
+        (cpu_ms() - cpu0) / n as f64
     );
     Ok(())
+}
+
+/// User + system CPU time of this process in ms (0 where `/proc` is missing).
+fn cpu_ms() -> f64 {
+    let s = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    let f: Vec<&str> = s
+        .rsplit(')')
+        .next()
+        .unwrap_or("")
+        .split_whitespace()
+        .collect();
+    let tick = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+    // Fields 14 and 15 (utime, stime) are at 11 and 12 after the command name; 100 ticks/s.
+    (tick(11) + tick(12)) * 10.0
 }

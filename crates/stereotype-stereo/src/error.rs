@@ -50,6 +50,20 @@ pub enum StereoError {
         /// The parameter that sets the window.
         name: &'static str,
     },
+    /// The rows of the pair do not correspond (see [`crate::alignment`]).
+    #[error(
+        "the pair is not rectified: rows differ by {median_px:.2} px (median), up to {max_px:.2} px at the corners, over {samples} matched patches (tolerance {tolerance_px} px, twice that at the corners); rectify it first (e.g. with the rig's calibration)"
+    )]
+    NotRectified {
+        /// Median vertical offset, px.
+        median_px: f32,
+        /// Largest corner offset of the fitted plane, px.
+        max_px: f32,
+        /// The tolerance, px.
+        tolerance_px: f32,
+        /// Matched patches.
+        samples: usize,
+    },
     /// A lower-layer error.
     #[error(transparent)]
     Core(#[from] stereotype_core::CoreError),

@@ -5,6 +5,7 @@
 //! - [`SgmMatcher`] / [`SgmParams`]: Hirschmüller's semi-global matching on census or BT costs.
 //! - [`post`]: sub-pixel, left–right check, speckle filter, median, hole filling.
 //! - [`output`]: OpenCV 16× fixed point, depth, points through `Q`, binary PLY.
+//! - [`alignment`]: is the pair rectified? Vertical offset of matched patches, as a diagnostic.
 //! - [`metrics`]: bad-N, density, bad-N among output pixels (the `eval stereo` protocol).
 //!
 //! Inputs are rectified grey pairs as [`stereotype_core::ImageView`]s; outputs are `f32`
@@ -29,6 +30,7 @@
 //! # Ok::<(), stereotype_stereo::StereoError>(())
 //! ```
 
+pub mod alignment;
 pub mod bm;
 pub mod cpu;
 mod error;
@@ -37,6 +39,7 @@ pub mod output;
 pub mod post;
 pub mod sgm;
 
+pub use alignment::{RowAlignment, RowAlignmentChecker, RowAlignmentParams};
 pub use bm::{BlockMatchParams, BlockMatcher, Prefilter};
 pub use error::StereoError;
 pub use sgm::{CostKind, SgmMatcher, SgmParams, SgmPaths};

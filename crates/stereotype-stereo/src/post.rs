@@ -3,6 +3,7 @@
 //!
 //! Disparity maps here are `f32` in pixels with NaN for "no output" (DESIGN.md §3).
 
+use rayon::prelude::*;
 use stereotype_core::ImageViewMut;
 
 /// Parabola through `(−1, cm)`, `(0, c0)`, `(1, cp)`: the offset of its vertex in `(−0.5, 0.5)`.
@@ -63,6 +64,86 @@ pub struct SpeckleScratch {
     vals: Vec<f32>,
     labels: Vec<u32>,
     stack: Vec<u32>,
+    roots: Vec<u32>,
+}
+
+/// Rows per band of the parallel speckle labelling (fixed: the partition, hence the output, is
+/// the same for any band height and thread count).
+const SPECKLE_BAND: usize = 32;
+
+/// Root of `i` with path halving.
+fn find(parent: &mut [u32], mut i: u32) -> u32 {
+    while parent[i as usize] != i {
+        let p = parent[parent[i as usize] as usize];
+        parent[i as usize] = p;
+        i = p;
+    }
+    i
+}
+
+/// Union–find labelling of one band of `vals` (rows `y0..`, `w` wide): `parent` (the band's part,
+/// global indices) ends with each valid pixel pointing at its band-local root, `size[root]` the
+/// band-local component size; invalid pixels get `u32::MAX`.
+fn label_band(
+    vals: &[f32],
+    w: usize,
+    y0: usize,
+    max_diff: f32,
+    parent: &mut [u32],
+    size: &mut [u32],
+) {
+    let base = y0 * w;
+    let rows = parent.len() / w;
+    for y in 0..rows {
+        for x in 0..w {
+            let i = y * w + x;
+            let v = vals[i];
+            if v.is_nan() {
+                parent[i] = u32::MAX;
+                continue;
+            }
+            // NaN neighbours fail the comparison.
+            let left = x > 0 && (vals[i - 1] - v).abs() <= max_diff;
+            let up = y > 0 && (vals[i - w] - v).abs() <= max_diff;
+            let g = (base + i) as u32;
+            parent[i] = match (left, up) {
+                (false, false) => g,
+                (true, false) => parent[i - 1],
+                (false, true) => parent[i - w],
+                // Inside a region both neighbours usually hold the same label already.
+                (true, true) if parent[i - 1] == parent[i - w] => parent[i - 1],
+                (true, true) => {
+                    let a = find_off(parent, parent[i - 1], base);
+                    let b = find_off(parent, parent[i - w], base);
+                    let (lo, hi) = (a.min(b), a.max(b));
+                    parent[hi as usize - base] = lo;
+                    lo
+                }
+            };
+        }
+    }
+    // Flatten to the local roots and count.
+    size.fill(0);
+    for i in 0..parent.len() {
+        if parent[i] != u32::MAX {
+            let r = find_off(parent, parent[i], base);
+            parent[i] = r;
+            size[r as usize - base] += 1;
+        }
+    }
+}
+
+/// [`find`] on a band slice whose entry 0 is global index `base`.
+fn find_off(parent: &mut [u32], mut i: u32, base: usize) -> u32 {
+    loop {
+        let p = parent[i as usize - base];
+        if p == i {
+            return i;
+        }
+        let pp = parent[p as usize - base];
+        parent[i as usize - base] = pp;
+        i = pp;
+    }
 }
 
 /// OpenCV's `filterSpeckles`: 4-connected components of valid pixels whose neighbours differ by
@@ -79,62 +160,86 @@ pub fn speckle_filter(
     }
     let (w, h) = (disp.width(), disp.height());
     let n = w * h;
-    // A dense copy: neighbour access by index, no division per pixel.
+    if n == 0 {
+        return;
+    }
+    // Components of the graph whose edges join 4-neighbours, both valid, differing by at most
+    // `max_diff_px` — the regions OpenCV's flood fill grows. Union–find per fixed row band in
+    // parallel (sequential memory, few branches), then the band seams are merged on the band
+    // roots, then every pixel looks up its component size.
     let vals = &mut scratch.vals;
     vals.clear();
     for y in 0..h {
         vals.extend_from_slice(disp.row(y));
     }
-    let labels = &mut scratch.labels;
-    labels.clear();
-    labels.resize(n, 0);
-    let stack = &mut scratch.stack;
-    let mut next_label = 1u32;
-    for start in 0..n {
-        if labels[start] != 0 || vals[start].is_nan() {
-            continue;
-        }
-        let label = next_label;
-        next_label += 1;
-        labels[start] = label;
-        stack.clear();
-        stack.push(start as u32);
-        // Flood fill; the visited pixels stay on `stack` to be cleared if the region is small.
-        let mut head = 0usize;
-        while head < stack.len() {
-            let i = stack[head] as usize;
-            head += 1;
-            let v = vals[i];
-            let (x, y) = (i % w, i / w);
-            let mut visit = |j: usize| {
-                if labels[j] == 0 {
-                    let u = vals[j];
-                    if !u.is_nan() && (u - v).abs() <= max_diff_px {
-                        labels[j] = label;
-                        stack.push(j as u32);
-                    }
+    let local = &mut scratch.labels;
+    local.clear();
+    local.resize(n, u32::MAX);
+    let size = &mut scratch.stack;
+    size.clear();
+    size.resize(n, 0);
+    let band = SPECKLE_BAND * w;
+    {
+        let vals = &vals[..];
+        local
+            .par_chunks_mut(band)
+            .zip(size.par_chunks_mut(band))
+            .enumerate()
+            .for_each(|(b, (par, sz))| {
+                let y0 = b * SPECKLE_BAND;
+                label_band(
+                    &vals[y0 * w..y0 * w + par.len()],
+                    w,
+                    y0,
+                    max_diff_px,
+                    par,
+                    sz,
+                );
+            });
+    }
+    // Seams: union the band roots of vertically joined pixels (global forest in `roots`).
+    let roots = &mut scratch.roots;
+    roots.clear();
+    roots.extend(0..n as u32);
+    for y in (SPECKLE_BAND..h).step_by(SPECKLE_BAND) {
+        for x in 0..w {
+            let (i, j) = (y * w + x, (y - 1) * w + x);
+            if local[i] != u32::MAX
+                && local[j] != u32::MAX
+                && (vals[i] - vals[j]).abs() <= max_diff_px
+            {
+                let a = find(roots, local[i]);
+                let b = find(roots, local[j]);
+                if a != b {
+                    let (lo, hi) = (a.min(b), a.max(b));
+                    roots[hi as usize] = lo;
                 }
-            };
-            if x > 0 {
-                visit(i - 1);
-            }
-            if x + 1 < w {
-                visit(i + 1);
-            }
-            if y > 0 {
-                visit(i - w);
-            }
-            if y + 1 < h {
-                visit(i + w);
-            }
-        }
-        if stack.len() <= max_size as usize {
-            for &i in stack.iter() {
-                let i = i as usize;
-                disp.row_mut(i / w)[i % w] = f32::NAN;
             }
         }
     }
+    // Band-root sizes onto the global roots (only band roots have a size).
+    // Global roots are the smallest index of their component, so they come first.
+    for r in 0..n {
+        if size[r] != 0 && roots[r] != r as u32 {
+            let g = find(roots, r as u32);
+            roots[r] = g;
+            size[g as usize] += size[r];
+        }
+    }
+    let (local, roots, size) = (&local[..], &roots[..], &size[..]);
+    disp.par_row_bands_mut(SPECKLE_BAND)
+        .for_each(|(y0, mut band)| {
+            for i in 0..band.height() {
+                let y = y0 + i;
+                for (x, d) in band.row_mut(i).iter_mut().enumerate() {
+                    let l = local[y * w + x];
+                    // A band root points at its global root directly (set above).
+                    if l != u32::MAX && size[roots[l as usize] as usize] <= max_size {
+                        *d = f32::NAN;
+                    }
+                }
+            }
+        });
 }
 
 /// 3×3 median, NaN ranked below every disparity (as OpenCV's `medianBlur` ranks its invalid
@@ -153,23 +258,29 @@ pub fn median3x3(disp: &mut ImageViewMut<'_, f32>, tmp: &mut Vec<f32>) {
                 .map(|v| if v.is_nan() { f32::NEG_INFINITY } else { *v }),
         );
     }
-    for y in 0..h {
-        let rows = [y.saturating_sub(1), y, (y + 1).min(h - 1)];
-        let out = disp.row_mut(y);
-        for (x, o) in out.iter_mut().enumerate() {
-            let cols = [x.saturating_sub(1), x, (x + 1).min(w - 1)];
-            let mut v = [0f32; 9];
-            let mut i = 0;
-            for &r in &rows {
-                for &c in &cols {
-                    v[i] = tmp[r * w + c];
-                    i += 1;
+    // Fixed row bands in parallel (each output pixel depends on `tmp` only).
+    let tmp = &tmp[..];
+    disp.par_row_bands_mut(SPECKLE_BAND)
+        .for_each(|(y0, mut band)| {
+            for i in 0..band.height() {
+                let y = y0 + i;
+                let rows = [y.saturating_sub(1), y, (y + 1).min(h - 1)];
+                let out = band.row_mut(i);
+                for (x, o) in out.iter_mut().enumerate() {
+                    let cols = [x.saturating_sub(1), x, (x + 1).min(w - 1)];
+                    let mut v = [0f32; 9];
+                    let mut k = 0;
+                    for &r in &rows {
+                        for &c in &cols {
+                            v[k] = tmp[r * w + c];
+                            k += 1;
+                        }
+                    }
+                    let m = median9(&mut v);
+                    *o = if m == f32::NEG_INFINITY { f32::NAN } else { m };
                 }
             }
-            let m = median9(&mut v);
-            *o = if m == f32::NEG_INFINITY { f32::NAN } else { m };
-        }
-    }
+        });
 }
 
 #[inline]
@@ -265,6 +376,94 @@ mod tests {
         assert!(d.get(1, 1).unwrap().is_nan());
         assert_eq!(*d.get(6, 6).unwrap(), 30.0);
         assert_eq!(*d.get(0, 0).unwrap(), 5.0);
+    }
+
+    /// OpenCV's `filterSpeckles` as a plain flood fill (the semantics the union–find must keep).
+    fn speckle_reference(d: &mut Image<f32>, max_size: usize, max_diff: f32) {
+        let (w, h) = (d.width(), d.height());
+        let v: Vec<f32> = d.rows().flatten().copied().collect();
+        let mut seen = vec![false; w * h];
+        for s in 0..w * h {
+            if seen[s] || v[s].is_nan() {
+                continue;
+            }
+            seen[s] = true;
+            let mut region = vec![s];
+            let mut head = 0;
+            while head < region.len() {
+                let i = region[head];
+                head += 1;
+                let (x, y) = (i % w, i / w);
+                let mut nb = Vec::new();
+                if x > 0 {
+                    nb.push(i - 1);
+                }
+                if x + 1 < w {
+                    nb.push(i + 1);
+                }
+                if y > 0 {
+                    nb.push(i - w);
+                }
+                if y + 1 < h {
+                    nb.push(i + w);
+                }
+                for j in nb {
+                    if !seen[j] && !v[j].is_nan() && (v[j] - v[i]).abs() <= max_diff {
+                        seen[j] = true;
+                        region.push(j);
+                    }
+                }
+            }
+            if region.len() <= max_size {
+                for i in region {
+                    *d.get_mut(i % w, i / w).unwrap() = f32::NAN;
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn speckle_union_find_equals_flood_fill() {
+        use rand::RngExt;
+        let mut g = stereotype_testkit::rng(99);
+        // Random piecewise maps with NaN holes; heights cross several 32-row bands, so regions
+        // span band seams; one thread count and two give the same result.
+        for case in 0..6 {
+            let (w, h) = (30 + g.random_range(0..50), 20 + g.random_range(0..100));
+            let levels = [3.0f32, 6.0, 20.0][case % 3];
+            let mut d = Image::<f32>::from_fn(w, h, |_, _| {
+                if g.random_range(0..10) == 0 {
+                    f32::NAN
+                } else {
+                    (g.random_range(0.0f32..levels) * 4.0).round() / 4.0
+                }
+            });
+            // Large smooth stripes so that some regions are big.
+            for y in 0..h {
+                for x in 0..w {
+                    if (x / 7 + y / 11) % 3 == 0 {
+                        *d.get_mut(x, y).unwrap() = (x + y) as f32 * 0.1;
+                    }
+                }
+            }
+            let (max_size, max_diff) = ([4, 20, 100][case % 3], [0.5f32, 1.0, 0.0][case / 2 % 3]);
+            let mut want = d.clone();
+            speckle_reference(&mut want, max_size, max_diff);
+            for threads in [1, 2] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                let mut got = d.clone();
+                let mut s = SpeckleScratch::default();
+                pool.install(|| {
+                    speckle_filter(&mut got.view_mut(), max_size as u32, max_diff, &mut s)
+                });
+                let b =
+                    |i: &Image<f32>| i.rows().flatten().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(b(&got), b(&want), "case {case} threads {threads}");
+            }
+        }
     }
 
     #[test]

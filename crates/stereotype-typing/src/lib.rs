@@ -39,12 +39,20 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod adapt;
 mod error;
 pub mod event;
 pub mod keys;
+pub mod overlay;
 pub mod press;
+pub mod recognizer;
+pub mod rectify;
+pub mod register;
 pub mod score;
+pub mod source;
 pub mod text;
+pub mod tips;
+pub mod track;
 pub mod trigger;
 
 pub use crate::error::TypingError;

@@ -1,30 +1,37 @@
-//! `stereotype eval typing`: scores key events against a recording's ground truth.
+//! `stereotype eval typing`: runs the recogniser on recordings (or reads its key events) and
+//! scores them against their ground truth.
 
 use std::path::PathBuf;
 
 use anyhow::{Context, bail};
 use stereotype_layout::Layout;
+use stereotype_typing::KeyEvent;
+use stereotype_typing::recognizer::RecognizerParams;
 use stereotype_typing::score::{Truth, TypingScore, score};
+use stereotype_typing::source::RecordingSource;
 use stereotype_typing::text::TextBuilder;
-use stereotype_typing::{EventKind, KeyEvent};
 
-/// Score key events (JSON Lines, DESIGN.md §3) against a simulated recording's truth.json.
+use crate::cmd::type_cmd::{RunOptions, resolve_rig_layout, run_recognizer};
+
+/// Score the typing system on simulated recordings (DESIGN.md §4 metrics).
 ///
-/// Presses match true presses within --window-ms (80 ms by default); the text is rebuilt from
-/// the events with the recording's layout.json (Shift, Caps Lock, Backspace). Prints precision,
-/// recall, F1, key accuracy, character error rate, false presses per 100 keys and latency.
+/// Without --events, runs the recogniser on each recording (it reads images, frames.csv,
+/// rig.yaml and layout.json, never truth.json) and scores its key events; with --events,
+/// scores that file against the single recording given. Presses match true presses within
+/// --window-ms (80 ms by default). Prints a table per recording and overall.
 ///
 /// Examples:
+///   stereotype eval typing rec1/ rec2/ --json scores.json
 ///   stereotype eval typing rec/ --events rec-events.jsonl
-///   stereotype eval typing rec/ --events ev.jsonl --json score.json
 #[derive(Debug, clap::Args)]
 #[command(verbatim_doc_comment)]
 pub struct Args {
-    /// Recording folder with truth.json and layout.json.
-    recording: PathBuf,
-    /// Key events to score (JSON Lines).
+    /// Recording folders with truth.json and layout.json.
+    #[arg(required = true)]
+    recordings: Vec<PathBuf>,
+    /// Score these key events (JSON Lines) instead of running the recogniser (one recording).
     #[arg(long)]
-    events: PathBuf,
+    events: Option<PathBuf>,
     /// Matching window between a predicted and a true press (ms).
     #[arg(long, default_value_t = 80.0)]
     window_ms: f64,
@@ -49,6 +56,55 @@ fn read_events(path: &std::path::Path) -> anyhow::Result<Vec<KeyEvent>> {
     Ok(out)
 }
 
+/// Prints the metric table: one row per `(name, score, fps)` and, for several, the mean.
+pub fn print_table(rows: &[(String, TypingScore, f64)]) {
+    println!(
+        "{:<20} {:>6} {:>6} {:>6} {:>7} {:>6} {:>8} {:>6} {:>6} {:>7}",
+        "recording", "prec", "recall", "F1", "key acc", "CER", "false/100", "lat50", "lat95", "fps"
+    );
+    let line = |name: &str, s: &TypingScore, fps: f64| {
+        println!(
+            "{:<20} {:>6.3} {:>6.3} {:>6.3} {:>7.3} {:>6.3} {:>8.2} {:>6.1} {:>6.1} {:>7.1}",
+            name,
+            s.precision,
+            s.recall,
+            s.f1,
+            s.key_accuracy,
+            s.cer,
+            s.false_per_100,
+            s.latency_median_frames,
+            s.latency_p95_frames,
+            fps
+        );
+    };
+    for (n, s, fps) in rows {
+        line(n, s, *fps);
+    }
+    if rows.len() > 1 {
+        let (m, fps) = mean(rows);
+        line("overall (mean)", &m, fps);
+    }
+}
+
+fn mean(rows: &[(String, TypingScore, f64)]) -> (TypingScore, f64) {
+    let k = rows.len().max(1) as f64;
+    let avg = |f: fn(&TypingScore) -> f64| rows.iter().map(|r| f(&r.1)).sum::<f64>() / k;
+    let s = TypingScore {
+        precision: avg(|s| s.precision),
+        recall: avg(|s| s.recall),
+        f1: avg(|s| s.f1),
+        key_accuracy: avg(|s| s.key_accuracy),
+        cer: avg(|s| s.cer),
+        false_per_100: avg(|s| s.false_per_100),
+        latency_median_frames: avg(|s| s.latency_median_frames),
+        latency_p95_frames: avg(|s| s.latency_p95_frames),
+        predicted: rows.iter().map(|r| r.1.predicted).sum(),
+        truth: rows.iter().map(|r| r.1.truth).sum(),
+        matched: rows.iter().map(|r| r.1.matched).sum(),
+    };
+    (s, rows.iter().map(|r| r.2).sum::<f64>() / k)
+}
+
 /// Runs `stereotype eval typing`.
 pub fn run(a: Args) -> anyhow::Result<()> {
     if !(a.window_ms > 0.0 && a.window_ms.is_finite()) {
@@ -57,44 +113,84 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             a.window_ms
         );
     }
-    let truth = Truth::read(a.recording.join("truth.json"))?;
-    let layout = Layout::load(a.recording.join("layout.json"))
-        .with_context(|| format!("reading the layout of {}", a.recording.display()))?;
-    let events = read_events(&a.events)?;
-    let mut text = TextBuilder::default();
-    for e in &events {
-        text.apply(e, &layout);
+    if a.events.is_some() && a.recordings.len() != 1 {
+        bail!(
+            "--events scores one recording; {} were given",
+            a.recordings.len()
+        );
     }
-    let s: TypingScore = score(&events, text.text(), &truth, a.window_ms);
-    let presses = events.iter().filter(|e| e.kind == EventKind::Press).count();
-    println!(
-        "{}: {} presses scored against {} true presses",
-        a.recording.display(),
-        presses,
-        s.truth
-    );
-    println!(
-        "precision {:.4}  recall {:.4}  F1 {:.4}  key accuracy {:.4}  CER {:.4}  false/100 {:.2}  latency median {} p95 {} frames",
-        s.precision,
-        s.recall,
-        s.f1,
-        s.key_accuracy,
-        s.cer,
-        s.false_per_100,
-        s.latency_median_frames,
-        s.latency_p95_frames
-    );
-    println!("typed: {:?}", text.text());
-    println!("truth: {:?}", truth.text);
-    if let Some(path) = &a.json {
-        let name = a
-            .recording
+    let mut rows = Vec::new();
+    let mut failed = Vec::new();
+    for dir in &a.recordings {
+        let truth = Truth::read(dir.join("truth.json"))?;
+        let name = dir
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        let mut row = serde_json::to_value(&s)?;
-        row["name"] = serde_json::json!(name);
-        let doc = serde_json::json!({ "recordings": [row.clone()], "overall": row });
+            .unwrap_or_else(|| dir.display().to_string());
+        let (events, text, fps) = match &a.events {
+            Some(path) => {
+                let layout = Layout::load(dir.join("layout.json"))
+                    .with_context(|| format!("reading the layout of {}", dir.display()))?;
+                let events = read_events(path)?;
+                let mut text = TextBuilder::default();
+                for e in &events {
+                    text.apply(e, &layout);
+                }
+                (events, text.text().to_string(), f64::NAN)
+            }
+            None => {
+                let d = dir.to_string_lossy().into_owned();
+                let (rig, layout) = resolve_rig_layout(&d, None, None)?;
+                let mut source = RecordingSource::open(dir)?;
+                let run = run_recognizer(
+                    &mut source,
+                    RunOptions {
+                        rig: &rig,
+                        layout,
+                        params: RecognizerParams::default(),
+                        overlay: None,
+                        events_out: None,
+                        triggers: None,
+                        live: false,
+                        max_frames: None,
+                    },
+                );
+                match run {
+                    Ok(o) => {
+                        let fps = o.frames as f64 / o.recognizer_s.max(1e-9);
+                        (o.events, o.text, fps)
+                    }
+                    // A recording the recogniser cannot run on scores as typing nothing; the
+                    // others are still scored, and the command fails at the end.
+                    Err(e) => {
+                        eprintln!("{name}: {e:#}");
+                        failed.push(name.clone());
+                        (Vec::new(), String::new(), f64::NAN)
+                    }
+                }
+            }
+        };
+        let s = score(&events, &text, &truth, a.window_ms);
+        println!("{name}: typed {text:?}");
+        println!("{name}: truth {:?}", truth.text);
+        rows.push((name, s, fps));
+    }
+    print_table(&rows);
+    if let Some(path) = &a.json {
+        let row = |(n, s, fps): &(String, TypingScore, f64)| -> anyhow::Result<serde_json::Value> {
+            let mut v = serde_json::to_value(s)?;
+            v["name"] = serde_json::json!(n);
+            v["fps"] = if fps.is_finite() {
+                serde_json::json!(fps)
+            } else {
+                serde_json::Value::Null
+            };
+            Ok(v)
+        };
+        let recs = rows.iter().map(row).collect::<anyhow::Result<Vec<_>>>()?;
+        let (m, fps) = mean(&rows);
+        let overall = row(&("overall".to_string(), m, fps))?;
+        let doc = serde_json::json!({ "recordings": recs, "overall": overall });
         let text = serde_json::to_string_pretty(&doc)?;
         if path.as_os_str() == "-" {
             println!("{text}");
@@ -102,6 +198,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             std::fs::write(path, text + "\n")
                 .with_context(|| format!("writing {}", path.display()))?;
         }
+    }
+    if !failed.is_empty() {
+        bail!(
+            "the recogniser failed on {} recording(s): {} (scored as typing nothing)",
+            failed.len(),
+            failed.join(", ")
+        );
     }
     Ok(())
 }

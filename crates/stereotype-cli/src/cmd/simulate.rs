@@ -22,9 +22,16 @@ use stereotype_sim::{BUILTIN_SCENARIOS, Scenario, Simulator};
 ///   stereotype simulate --scenario quickstart --out rec/
 ///   stereotype simulate --scenario fast-typist --out rec/ --seconds 3 --seed 7 --preview p.png
 ///   stereotype simulate --scenario my.toml --out rec/ --rectified-gt 30 --force
+///   stereotype simulate calibration --scenario quickstart --views 20 --out calib/
 #[derive(Debug, clap::Args)]
-#[command(verbatim_doc_comment)]
+#[command(
+    verbatim_doc_comment,
+    args_conflicts_with_subcommands = true,
+    subcommand_negates_reqs = true
+)]
 pub struct Args {
+    #[command(subcommand)]
+    sub: Option<Sub>,
     /// A built-in scenario name or a TOML file.
     #[arg(long, default_value = "quickstart")]
     scenario: String,
@@ -58,6 +65,89 @@ pub struct Args {
     list: bool,
 }
 
+#[derive(Debug, clap::Subcommand)]
+enum Sub {
+    /// Render chessboard pairs through a scenario's rig, for `stereotype calibrate stereo`.
+    ///
+    /// Writes left/NNNNNN.png, right/NNNNNN.png, rig_true.yaml (the true rig) and truth.json
+    /// (board, true rig, every board pose and the true corner pixels).
+    ///
+    /// Example:
+    ///   stereotype simulate calibration --scenario quickstart --views 20 --out calib/
+    ///   stereotype calibrate stereo --left 'calib/left/*.png' --right 'calib/right/*.png' --board 9x6 --square 25mm --out rig.yaml
+    #[command(verbatim_doc_comment)]
+    Calibration(CalibArgs),
+}
+
+#[derive(Debug, clap::Args)]
+struct CalibArgs {
+    /// A built-in scenario name or a TOML file (its rig and sensor are used).
+    #[arg(long, default_value = "quickstart")]
+    scenario: String,
+    /// Output folder (created; an existing non-empty folder needs --force).
+    #[arg(long)]
+    out: PathBuf,
+    /// Number of stereo pairs.
+    #[arg(long, default_value_t = 20)]
+    views: usize,
+    /// Inner corners of the chessboard, COLSxROWS.
+    #[arg(long, default_value = "9x6")]
+    board: String,
+    /// Square side in millimetres.
+    #[arg(long, default_value_t = 25.0)]
+    square_mm: f64,
+    /// Samples per pixel.
+    #[arg(long, default_value_t = 16)]
+    spp: usize,
+    /// Random seed of the poses and noise (default: the scenario's).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Write into an existing non-empty folder.
+    #[arg(long)]
+    force: bool,
+}
+
+fn run_calibration(a: CalibArgs) -> anyhow::Result<()> {
+    let (cols, rows) = a
+        .board
+        .split_once(['x', 'X'])
+        .and_then(|(c, r)| Some((c.trim().parse().ok()?, r.trim().parse().ok()?)))
+        .with_context(|| format!("--board {}: expected COLSxROWS such as 9x6", a.board))?;
+    let p = stereotype_sim::calibration::CalibrationParams {
+        views: a.views,
+        cols,
+        rows,
+        square_mm: a.square_mm,
+        spp: a.spp,
+    };
+    p.validate()?;
+    let mut sc = Scenario::resolve(&a.scenario)?;
+    // Only the rig and sensor matter: keep the typing plan short.
+    sc.seconds = 0.1;
+    let sim = Simulator::new(&sc, a.seed)?;
+    check_dir(&a.out, a.force)?;
+    let bar = crate::util::progress(p.views as u64, "calibration");
+    if !std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let n = stereotype_sim::calibration::write_calibration(&sim, &a.out, &p, &mut |done, _| {
+        bar.set_position(done as u64)
+    })?;
+    bar.finish_and_clear();
+    println!(
+        "{}: {n} chessboard pairs {}x{} ({cols}x{rows} inner corners, {} mm squares), true baseline {:.3} mm",
+        a.out.display(),
+        sim.rig.left.width,
+        sim.rig.left.height,
+        a.square_mm,
+        sim.rig.right_from_left.t.norm()
+    );
+    if n < p.views {
+        bail!("only {n} of {} poses fit the board in both images", p.views);
+    }
+    Ok(())
+}
+
 fn every(n: Option<usize>, frames: usize) -> anyhow::Result<Vec<usize>> {
     match n {
         None => Ok(Vec::new()),
@@ -86,6 +176,9 @@ fn check_dir(dir: &Path, force: bool) -> anyhow::Result<()> {
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
+    if let Some(Sub::Calibration(c)) = a.sub {
+        return run_calibration(c);
+    }
     if a.list {
         for n in BUILTIN_SCENARIOS {
             println!("{n}");

@@ -9,6 +9,8 @@
 //! region on the right border is `x < width − h` for `min_disparity ≥ 0` (OpenCV stops at
 //! `width − min_disparity − h`).
 
+#[cfg(target_arch = "x86_64")]
+mod avx2;
 mod kernels;
 
 use rayon::prelude::*;
@@ -17,7 +19,7 @@ use stereotype_core::{Image, ImageView, ImageViewMut};
 use crate::cpu::{self, Isa};
 use crate::error::{StereoError, invalid};
 use crate::post::{self, SpeckleScratch, first_eq};
-use kernels::AccKernels;
+use kernels::{Acc, AccKernels};
 
 /// The image the SAD is computed on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -150,6 +152,13 @@ impl BlockMatchParams {
 /// balance. Fixed, so the output does not depend on the thread count.
 const BAND_ROWS: usize = 64;
 
+/// Rows per band for an image `h` rows high: [`BAND_ROWS`], or an eighth of the image when that
+/// is more (fewer re-initialisations on large images, still 8 tasks). The band height does not
+/// change the output: every sum is exact integer arithmetic, whatever row it starts from.
+fn band_rows(h: usize) -> usize {
+    BAND_ROWS.max(h.div_ceil(8))
+}
+
 #[derive(Debug, Default)]
 pub(crate) struct Band<T> {
     colsum: Vec<T>,
@@ -157,6 +166,7 @@ pub(crate) struct Band<T> {
     tex: Vec<u32>,
     rcost: Vec<T>,
     rp: Vec<u8>,
+    rp2: Vec<u8>,
     idx: Vec<u16>,
     rj: Vec<u16>,
     rdisp: Vec<i32>,
@@ -246,18 +256,25 @@ impl BlockMatcher {
         let geo = Geometry::new(&p, w)?;
         self.prefilter(left, right);
         let use_u16 = u64::from(p.block_size).pow(2) * 2 * u64::from(p.prefilter_cap) <= 65535;
-        let nbands = h.div_ceil(BAND_ROWS);
+        let rows = band_rows(h);
+        let nbands = h.div_ceil(rows);
         let (pf_l, pf_r, isa) = (&self.pf_l, &self.pf_r, self.isa);
         if use_u16 {
             self.bands16.resize_with(nbands, Band::default);
-            out.par_row_bands_mut(BAND_ROWS)
+            out.par_row_bands_mut(rows)
                 .zip(self.bands16.par_iter_mut())
                 .for_each(|((y0, mut o), band)| {
-                    band_u16(isa, isa, &p, &geo, pf_l, pf_r, y0, &mut o, band)
+                    #[cfg(target_arch = "x86_64")]
+                    if isa == Isa::Avx2 {
+                        // SAFETY: `Isa::Avx2` is only held after `Isa::available` probed AVX2.
+                        unsafe { avx2::run_band_u16(&p, &geo, pf_l, pf_r, y0, &mut o, band) };
+                        return;
+                    }
+                    band_u16(isa, isa, &p, &geo, pf_l, pf_r, y0, &mut o, band);
                 });
         } else {
             self.bands32.resize_with(nbands, Band::default);
-            out.par_row_bands_mut(BAND_ROWS)
+            out.par_row_bands_mut(rows)
                 .zip(self.bands32.par_iter_mut())
                 .for_each(|((y0, mut o), band)| {
                     band_u32(isa, isa, &p, &geo, pf_l, pf_r, y0, &mut o, band)
@@ -518,7 +535,6 @@ fn run_band<T: AccKernels>(
     for y in ylo - half..=ylo + half {
         add_row(b, y, true);
     }
-    let ur = p.uniqueness_ratio;
     for y in ylo..yhi {
         if y > ylo {
             add_row(b, y + half, true);
@@ -569,46 +585,9 @@ fn run_band<T: AccKernels>(
             if tsum < p.texture_threshold {
                 continue;
             }
-            // Left border: only disparities with the right window inside the image (j ≥ jlo).
-            let kmax = x as i64 - half as i64 - g.min_d;
-            if kmax < 1 {
-                continue;
+            if let Some(d) = wta_at(p, g, &b.acc, x, minv) {
+                row[x] = d;
             }
-            let jlo = (nd as i64 - 1 - kmax).max(0) as usize;
-            let acc = &b.acc[jlo..];
-            let minv = if jlo > 0 {
-                acc.iter().copied().min().unwrap_or(minv)
-            } else {
-                minv
-            };
-            let Some(bj) = first_eq(acc, minv) else {
-                continue;
-            };
-            let mu = minv.to_u32();
-            if ur > 0 {
-                let thresh = mu + mu * ur / 100;
-                let mut second = T::MAX;
-                for &v in &acc[..bj.saturating_sub(1)] {
-                    second = second.min(v);
-                }
-                for &v in acc.get(bj + 2..).unwrap_or(&[]) {
-                    second = second.min(v);
-                }
-                if second != T::MAX && second.to_u32() <= thresh {
-                    continue;
-                }
-            }
-            let k = nd - 1 - (bj + jlo);
-            let mut d = (g.min_d + k as i64) as f32;
-            if p.subpixel && bj > 0 && bj + 1 < acc.len() {
-                // Cost at d − 1 is j + 1; at d + 1 is j − 1.
-                d += post::parabola_offset(
-                    acc[bj + 1].to_u32() as f32,
-                    mu as f32,
-                    acc[bj - 1].to_u32() as f32,
-                );
-            }
-            row[x] = d;
         }
         if let Some(maxdiff) = p.lr_max_diff {
             for xr in 0..w {
@@ -619,6 +598,59 @@ fn run_band<T: AccKernels>(
             post::lr_check_row(row, &b.rdisp, maxdiff);
         }
     }
+}
+
+/// The reference winner of pixel `x` from its box sums `acc` (`minv = min acc`): the left-border
+/// cut, the first minimum, the uniqueness test and parabola sub-pixel; `None` = no output.
+#[inline(always)]
+fn wta_at<T: Acc>(p: &BlockMatchParams, g: &Geometry, acc: &[T], x: usize, minv: T) -> Option<f32> {
+    let nd = g.nd;
+    // Left border: only disparities with the right window inside the image (j ≥ jlo).
+    let kmax = x as i64 - g.half as i64 - g.min_d;
+    if kmax < 1 {
+        return None;
+    }
+    let jlo = (nd as i64 - 1 - kmax).max(0) as usize;
+    wta(p, g, acc, jlo, minv)
+}
+
+/// [`wta_at`] after the left-border cut: the winner among `acc[jlo..]`.
+#[inline(always)]
+fn wta<T: Acc>(p: &BlockMatchParams, g: &Geometry, acc: &[T], jlo: usize, minv: T) -> Option<f32> {
+    let nd = g.nd;
+    let acc = &acc[jlo..];
+    let minv = if jlo > 0 {
+        acc.iter().copied().min().unwrap_or(minv)
+    } else {
+        minv
+    };
+    let bj = first_eq(acc, minv)?;
+    let mu = minv.to_u32();
+    let ur = p.uniqueness_ratio;
+    if ur > 0 {
+        let thresh = mu + mu * ur / 100;
+        let mut second = T::MAX;
+        for &v in &acc[..bj.saturating_sub(1)] {
+            second = second.min(v);
+        }
+        for &v in acc.get(bj + 2..).unwrap_or(&[]) {
+            second = second.min(v);
+        }
+        if second != T::MAX && second.to_u32() <= thresh {
+            return None;
+        }
+    }
+    let k = nd - 1 - (bj + jlo);
+    let mut d = (g.min_d + k as i64) as f32;
+    if p.subpixel && bj > 0 && bj + 1 < acc.len() {
+        // Cost at d − 1 is j + 1; at d + 1 is j − 1.
+        d += post::parabola_offset(
+            acc[bj + 1].to_u32() as f32,
+            mu as f32,
+            acc[bj - 1].to_u32() as f32,
+        );
+    }
+    Some(d)
 }
 
 #[cfg(test)]

@@ -162,3 +162,88 @@ fn bad_parameters_are_named() {
         "{err}"
     );
 }
+
+/// `with_isa(isa)` against `with_isa(Scalar)`, bit for bit (the AVX2 band is hand-written; the
+/// reference is the shared scalar source).
+fn assert_isas_agree(p: BlockMatchParams, l: &Image<u8>, r: &Image<u8>, what: &str) {
+    let want = BlockMatcher::new(p)
+        .unwrap()
+        .with_isa(Isa::Scalar)
+        .unwrap()
+        .compute_alloc(&l.view(), &r.view())
+        .unwrap();
+    assert!(
+        want.rows().flatten().any(|v| v.is_finite()),
+        "{what}: no output"
+    );
+    for isa in Isa::available() {
+        let got = BlockMatcher::new(p)
+            .unwrap()
+            .with_isa(isa)
+            .unwrap()
+            .compute_alloc(&l.view(), &r.view())
+            .unwrap();
+        assert_eq!(bits(&got), bits(&want), "{what} {isa:?}");
+    }
+}
+
+#[test]
+fn simd_band_is_bit_exact_on_random_images_and_parameters() {
+    use rand::RngExt;
+    let mut g = stereotype_testkit::rng(2026);
+    // Disparity counts 16..=128 take the register kernel, 144 and 256 the memory one.
+    for (case, nd) in [16u32, 48, 96, 128, 144, 256].into_iter().enumerate() {
+        let (w, h) = (
+            nd as usize + 90 + g.random_range(0..40),
+            40 + g.random_range(0..30),
+        );
+        // Pure noise (many ties and rejections) for odd cases, a slanted plane for even ones.
+        let (l, r) = if case % 2 == 1 {
+            let mut n = || Image::<u8>::from_fn(w, h, |_, _| g.random());
+            (n(), n())
+        } else {
+            let (l, r, _) = slanted_pair(w, h, nd as f64 / 3.0, 0.05, case as u64);
+            (l, r)
+        };
+        let p = BlockMatchParams {
+            num_disparities: nd,
+            min_disparity: [0, -5, 3][case % 3],
+            block_size: [5, 7, 9, 11, 15, 21][case],
+            uniqueness_ratio: [15, 0, 5][case % 3],
+            texture_threshold: [10, 0][case % 2],
+            lr_max_diff: [Some(1), None, Some(0)][case % 3],
+            subpixel: case % 4 != 3,
+            match_left_border: case % 2 == 0,
+            speckle_window_size: 10,
+            speckle_range_px: 1.0,
+            prefilter: if case == 4 {
+                Prefilter::NormalizedResponse { size: 9 }
+            } else {
+                Prefilter::XSobel
+            },
+            ..Default::default()
+        };
+        assert_isas_agree(p, &l, &r, &format!("case {case} nd {nd}"));
+    }
+}
+
+#[test]
+fn simd_band_is_bit_exact_on_middlebury() -> Result<(), Box<dyn std::error::Error>> {
+    let Some(dir) = stereotype_testkit::data_dir("stereo/middlebury2003/teddy")? else {
+        return Ok(());
+    };
+    let l = stereotype_core::io::read_gray8(dir.join("left.png"))?;
+    let r = stereotype_core::io::read_gray8(dir.join("right.png"))?;
+    for (nd, block, lr) in [(64, 15, Some(1)), (128, 9, None)] {
+        let p = BlockMatchParams {
+            num_disparities: nd,
+            block_size: block,
+            lr_max_diff: lr,
+            speckle_window_size: 100,
+            speckle_range_px: 0.125,
+            ..Default::default()
+        };
+        assert_isas_agree(p, &l, &r, &format!("teddy nd {nd}"));
+    }
+    Ok(())
+}

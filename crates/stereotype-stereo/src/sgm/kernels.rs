@@ -34,8 +34,20 @@ fn census_row_impl(rows: &[&[u8]; 7], out: &mut [u64]) {
         }
     }
 }
-kernels!(census_row_impl => census_row_scalar, census_row_sse41, census_row_avx2, census_row;
+kernels!(census_row_impl => census_row_scalar, census_row_sse41, census_row_avx2_auto, census_row_auto;
     (rows: &[&[u8]; 7], out: &mut [u64]));
+
+/// [`census_row_impl`] at `isa`; at AVX2 the hand-written byte-compare kernel of `super::simd`
+/// (equal output).
+pub(crate) fn census_row(isa: crate::cpu::Isa, rows: &[&[u8]; 7], out: &mut [u64]) {
+    #[cfg(target_arch = "x86_64")]
+    if isa == crate::cpu::Isa::Avx2 {
+        // SAFETY: an `Isa::Avx2` value is only handed out after probing AVX2.
+        unsafe { super::simd::census_row_avx2(rows, out) };
+        return;
+    }
+    census_row_auto(isa, rows, out);
+}
 
 /// Hamming costs of one row: `cost[x·nd + k] = popcount(cl[x] ^ crr[base(x) + k])`, where `crr`
 /// is the right census row reversed and padded so that `base(x) = off − x` indexes right pixel
@@ -51,8 +63,27 @@ fn hamming_row_impl(cl: &[u64], crr: &[u64], off: usize, nd: usize, cost: &mut [
         }
     }
 }
-kernels!(hamming_row_impl => hamming_row_scalar, hamming_row_sse41, hamming_row_avx2, hamming_row;
+kernels!(hamming_row_impl => hamming_row_scalar, hamming_row_sse41, hamming_row_avx2, hamming_row_auto;
     (cl: &[u64], crr: &[u64], off: usize, nd: usize, cost: &mut [u8]));
+
+/// [`hamming_row_impl`] at `isa`; with the `avx512` feature, at AVX2 on a CPU with AVX-512
+/// VPOPCNTDQ, the hand-written `VPOPCNTQ` kernel (equal output, see `super::simd`).
+pub(crate) fn hamming_row(
+    isa: crate::cpu::Isa,
+    cl: &[u64],
+    crr: &[u64],
+    off: usize,
+    nd: usize,
+    cost: &mut [u8],
+) {
+    #[cfg(all(target_arch = "x86_64", feature = "avx512"))]
+    if isa == crate::cpu::Isa::Avx2 && super::simd::has_vpopcntdq() {
+        // SAFETY: `has_vpopcntdq` probed AVX-512F and VPOPCNTDQ.
+        unsafe { super::simd::hamming_row_avx512(cl, crr, off, nd, cost) };
+        return;
+    }
+    hamming_row_auto(isa, cl, crr, off, nd, cost);
+}
 
 /// One step of Hirschmüller's recurrence for one pixel:
 /// `L[k] = C[k] + min(Lp[k], Lp[k−1] + P1, Lp[k+1] + P1, min Lp + P2) − min Lp`.
@@ -256,8 +287,32 @@ fn wta_row_impl(
         right_update_impl(&mut rc[q..q + nd], &mut rk[q..q + nd], sx, idx);
     }
 }
-kernels!(wta_row_impl => wta_row_scalar, wta_row_sse41, wta_row_avx2, wta_row;
+kernels!(wta_row_impl => wta_row_scalar, wta_row_sse41, wta_row_avx2_auto, wta_row_auto;
     (s: &[u16], nd: usize, best: &mut [u16], minc: &mut [u16], second: &mut [u16], rc: &mut [u16], rk: &mut [u16], roff: usize, idx: &[u16]));
+
+/// [`wta_row_impl`] at `isa`; at AVX2 the hand-written kernel of `super::simd` (equal output)
+/// when `nd` is a multiple of 16.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn wta_row(
+    isa: crate::cpu::Isa,
+    s: &[u16],
+    nd: usize,
+    best: &mut [u16],
+    minc: &mut [u16],
+    second: &mut [u16],
+    rc: &mut [u16],
+    rk: &mut [u16],
+    roff: usize,
+    idx: &[u16],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if isa == crate::cpu::Isa::Avx2 && nd % 16 == 0 && nd > 0 {
+        // SAFETY: an `Isa::Avx2` value is only handed out after probing AVX2.
+        unsafe { super::simd::wta_row_avx2(s, nd, best, minc, second, rc, rk, roff, idx) };
+        return;
+    }
+    wta_row_auto(isa, s, nd, best, minc, second, rc, rk, roff, idx);
+}
 
 /// Pixel-wise Birchfield–Tomasi dissimilarity of left `l[x]` and right `r[xr]` (grey), clamped
 /// to 63 so census-scale penalties apply.

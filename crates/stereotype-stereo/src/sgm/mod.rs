@@ -13,6 +13,8 @@
 //! post-filter is a parameter.
 
 pub(crate) mod kernels;
+#[cfg(target_arch = "x86_64")]
+mod simd;
 
 use std::sync::Mutex;
 

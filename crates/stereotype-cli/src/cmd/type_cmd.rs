@@ -1,0 +1,330 @@
+//! `stereotype type`: runs the typing recogniser on a recording, a video or a camera.
+
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use stereotype_calib::read_rig;
+use stereotype_layout::Layout;
+use stereotype_typing::overlay::draw_overlay;
+use stereotype_typing::recognizer::{Recognizer, RecognizerParams};
+use stereotype_typing::register::RegistrationParams;
+use stereotype_typing::source::{FrameSource, StereoFrame, open_input};
+use stereotype_typing::text::TextBuilder;
+use stereotype_typing::trigger::{Action, Triggers};
+use stereotype_typing::{EventKind, KeyEvent};
+
+use crate::util::check_output;
+
+/// Turn what your fingers do on a keyboard (real or printed) into key events and text.
+///
+/// The input is a recording folder (rig.yaml, frames.csv, left/, right/, optional
+/// layout.json), a side-by-side stereo video (needs ffmpeg) or a camera
+/// (v4l2:/dev/videoN, or v4l2:/dev/videoL,/dev/videoR). The first frame registers the
+/// keyboard (its plane from depth, its position from the layout's look, or --corners).
+/// The typed text is shown live on stderr and printed at the end; key events go to
+/// --events as JSON Lines (DESIGN.md §3).
+///
+/// Stereotype reads the hands of the person who set it up; use it on your own typing.
+///
+/// Examples:
+///   stereotype type --input rec/ --events keys.jsonl
+///   stereotype type --input rec/ --rig rig.yaml --layout ansi-104 --overlay frames/
+///   stereotype type --input pair.mp4 --rig rig.yaml --layout printable --triggers rules.toml
+#[derive(Debug, clap::Args)]
+#[command(verbatim_doc_comment)]
+pub struct Args {
+    /// Recording folder, side-by-side video file, or v4l2:/dev/videoN[,/dev/videoM].
+    #[arg(long)]
+    pub input: String,
+    /// The rig (OpenCV FileStorage YAML); default: rig.yaml in the recording folder.
+    #[arg(long)]
+    pub rig: Option<PathBuf>,
+    /// Layout: a built-in name or a layout file; default: the recording's layout.json.
+    #[arg(long)]
+    pub layout: Option<String>,
+    /// Write key events (JSON Lines) to this file (`-` for stdout).
+    #[arg(long)]
+    pub events: Option<PathBuf>,
+    /// Write annotated frames (PNG) into this folder.
+    #[arg(long)]
+    pub overlay: Option<PathBuf>,
+    /// Only every N-th frame into --overlay.
+    #[arg(long, default_value_t = 1)]
+    pub overlay_every: usize,
+    /// Trigger rules (TOML: key, chord or text pattern → print, append, run).
+    #[arg(long)]
+    pub triggers: Option<PathBuf>,
+    /// The layout outline's corners in the left rectified image: x,y,x,y,x,y,x,y
+    /// (top-left, top-right, bottom-right, bottom-left).
+    #[arg(long, value_delimiter = ',', num_args = 8)]
+    pub corners: Option<Vec<f64>>,
+    /// Stop after this many frames.
+    #[arg(long)]
+    pub max_frames: Option<usize>,
+    /// Replace existing output files.
+    #[arg(long)]
+    pub force: bool,
+    /// No live text on stderr.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// What a run produced.
+pub struct Outcome {
+    /// Every key event, in order.
+    pub events: Vec<KeyEvent>,
+    /// The typed text.
+    pub text: String,
+    /// Frames processed.
+    pub frames: usize,
+    /// Seconds spent in the recogniser (decoding excluded).
+    pub recognizer_s: f64,
+    /// Seconds in total.
+    pub total_s: f64,
+    /// The last overlay written, if any.
+    pub last_overlay: Option<PathBuf>,
+}
+
+/// Options of [`run_recognizer`] beyond the input.
+pub struct RunOptions<'a> {
+    /// The rig file.
+    pub rig: &'a Path,
+    /// The layout.
+    pub layout: Layout,
+    /// Recogniser parameters.
+    pub params: RecognizerParams,
+    /// Annotated frames go here (every `overlay_every`).
+    pub overlay: Option<(&'a Path, usize)>,
+    /// Events are written here as they happen.
+    pub events_out: Option<&'a mut dyn std::io::Write>,
+    /// Trigger rules.
+    pub triggers: Option<Triggers>,
+    /// Live text on stderr.
+    pub live: bool,
+    /// Frame limit.
+    pub max_frames: Option<usize>,
+}
+
+fn fire(triggers: &Triggers, idx: usize, e: &KeyEvent) -> anyhow::Result<()> {
+    let rule = &triggers.rules()[idx];
+    let line = e.to_json_line();
+    match &rule.action {
+        Action::Print(msg) => eprintln!("{msg}"),
+        Action::Append(path) => {
+            let mut f = std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(path)
+                .with_context(|| format!("trigger: appending to {}", path.display()))?;
+            writeln!(f, "{line}").with_context(|| format!("writing {}", path.display()))?;
+        }
+        Action::Run(argv) => {
+            let Some((prog, args)) = argv.split_first() else {
+                return Ok(());
+            };
+            let mut child = std::process::Command::new(prog)
+                .args(args)
+                .stdin(std::process::Stdio::piped())
+                .spawn()
+                .with_context(|| format!("trigger: running {prog}"))?;
+            if let Some(mut stdin) = child.stdin.take() {
+                let _ = writeln!(stdin, "{line}");
+            }
+            let _ = child.wait();
+        }
+    }
+    Ok(())
+}
+
+/// Runs the recogniser over `source`; events already written stay written when a later
+/// frame fails (the error is returned after them).
+pub fn run_recognizer(
+    source: &mut dyn FrameSource,
+    mut o: RunOptions<'_>,
+) -> anyhow::Result<Outcome> {
+    let rig = read_rig(o.rig).with_context(|| format!("reading the rig {}", o.rig.display()))?;
+    let layout = o.layout.clone();
+    let mut rec = Recognizer::new(&rig, source.size(), o.layout, o.params)
+        .with_context(|| format!("setting up for the rig {}", o.rig.display()))?;
+    let mut frame = StereoFrame::default();
+    let mut text = TextBuilder::default();
+    let mut events = Vec::new();
+    let mut held: Vec<String> = Vec::new();
+    let mut overlay_img = stereotype_core::Image::new(0, 0);
+    let (mut rec_s, t_all) = (0.0, Instant::now());
+    let mut frames = 0;
+    let mut last_overlay = None;
+    loop {
+        if o.max_frames.is_some_and(|m| frames >= m) {
+            break;
+        }
+        if !source.next_frame(&mut frame)? {
+            break;
+        }
+        let t0 = Instant::now();
+        let new = rec
+            .process(&frame)
+            .with_context(|| format!("frame {}", frame.index))?
+            .to_vec();
+        rec_s += t0.elapsed().as_secs_f64();
+        frames += 1;
+        for e in &new {
+            let changed = text.apply(e, &layout);
+            match e.kind {
+                EventKind::Press => held.push(e.code.clone()),
+                EventKind::Release => held.retain(|c| *c != e.code),
+            }
+            if let Some(out) = o.events_out.as_mut() {
+                writeln!(out, "{}", e.to_json_line()).context("writing key events")?;
+            }
+            if let Some(t) = o.triggers.as_mut() {
+                for idx in t.on_event(e, text.text(), changed) {
+                    fire(t, idx, e)?;
+                }
+            }
+            if o.live && changed {
+                eprint!("\r\x1b[2K{}", text.text());
+            }
+        }
+        events.extend(new);
+        if let Some((dir, every)) = o.overlay
+            && frame.index % every.max(1) == 0
+            && let Some(reg) = rec.registration()
+        {
+            overlay_img.clone_from(rec.rectified_left());
+            let rep = rec.report();
+            draw_overlay(
+                &mut overlay_img,
+                rec.rectifier().roi(),
+                rec.rectifier().geometry(),
+                &reg.pose,
+                &layout,
+                &held,
+                &rep.tips,
+                &rep.samples,
+            );
+            let path = dir.join(format!("{:06}.png", frame.index));
+            stereotype_core::io::save(&path, &overlay_img.view())
+                .with_context(|| format!("writing {}", path.display()))?;
+            last_overlay = Some(path);
+        }
+    }
+    if o.live {
+        eprintln!();
+    }
+    Ok(Outcome {
+        events,
+        text: text.text().to_string(),
+        frames,
+        recognizer_s: rec_s,
+        total_s: t_all.elapsed().as_secs_f64(),
+        last_overlay,
+    })
+}
+
+/// The rig and layout for an input: explicit flags, else the recording folder's files.
+pub fn resolve_rig_layout(
+    input: &str,
+    rig: Option<&Path>,
+    layout: Option<&str>,
+) -> anyhow::Result<(PathBuf, Layout)> {
+    let dir = Path::new(input);
+    let rig = match rig {
+        Some(r) => r.to_path_buf(),
+        None if dir.is_dir() => dir.join("rig.yaml"),
+        None => {
+            bail!("--rig is needed for {input} (only a recording folder carries its own rig.yaml)")
+        }
+    };
+    if !rig.exists() {
+        bail!(
+            "{}: no such rig file (calibrate with `stereotype calibrate stereo`)",
+            rig.display()
+        );
+    }
+    let layout = match layout {
+        Some(l) => Layout::resolve(l).with_context(|| format!("--layout {l}"))?,
+        None if dir.join("layout.json").exists() => Layout::load(dir.join("layout.json"))
+            .with_context(|| format!("reading {}", dir.join("layout.json").display()))?,
+        None => Layout::builtin("ansi-104")?,
+    };
+    Ok((rig, layout))
+}
+
+/// Runs `stereotype type`.
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let (rig, layout) = resolve_rig_layout(&a.input, a.rig.as_deref(), a.layout.as_deref())?;
+    let mut params = RecognizerParams::default();
+    if let Some(c) = &a.corners {
+        params.registration = RegistrationParams {
+            corners: Some([(c[0], c[1]), (c[2], c[3]), (c[4], c[5]), (c[6], c[7])]),
+            ..RegistrationParams::default()
+        };
+    }
+    if a.overlay_every == 0 {
+        bail!("--overlay-every = 0: expected 1 or more");
+    }
+    let triggers = a
+        .triggers
+        .as_ref()
+        .map(Triggers::load)
+        .transpose()
+        .context("reading the trigger rules")?;
+    let mut file;
+    let mut stdout;
+    let events_out: Option<&mut dyn std::io::Write> = match &a.events {
+        Some(p) if p.as_os_str() == "-" => {
+            stdout = std::io::stdout().lock();
+            Some(&mut stdout)
+        }
+        Some(p) => {
+            check_output(p, a.force)?;
+            file = std::io::BufWriter::new(
+                std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?,
+            );
+            Some(&mut file)
+        }
+        None => None,
+    };
+    if let Some(dir) = &a.overlay {
+        if dir.exists() && std::fs::read_dir(dir)?.next().is_some() && !a.force {
+            bail!(
+                "{} is not empty; pass --force to write into it",
+                dir.display()
+            );
+        }
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let mut source = open_input(&a.input)?;
+    let out = run_recognizer(
+        source.as_mut(),
+        RunOptions {
+            rig: &rig,
+            layout,
+            params,
+            overlay: a.overlay.as_deref().map(|d| (d, a.overlay_every)),
+            events_out,
+            triggers,
+            live: !a.quiet,
+            max_frames: a.max_frames,
+        },
+    )?;
+    let presses = out
+        .events
+        .iter()
+        .filter(|e| e.kind == EventKind::Press)
+        .count();
+    eprintln!(
+        "{} frames, {} key presses, recogniser {:.1} fps ({:.1} s in total)",
+        out.frames,
+        presses,
+        out.frames as f64 / out.recognizer_s.max(1e-9),
+        out.total_s
+    );
+    if a.events.as_ref().is_none_or(|p| p.as_os_str() != "-") {
+        println!("{}", out.text);
+    }
+    Ok(())
+}

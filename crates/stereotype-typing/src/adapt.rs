@@ -1,0 +1,139 @@
+//! Adaptive height reference per finger.
+//!
+//! The point the pair triangulates on a finger is the top of its silhouette. For a finger that
+//! is flat that is the fingertip, but a finger that presses steeply shows its last knuckle
+//! instead, a few millimetres higher. The *changes* of that height follow the pad exactly (the
+//! whole finger goes down with the key), so each finger's height is referred to the lowest level
+//! it reaches — the bottom of the key travel (or the paper) — learned online: the floor follows
+//! new minima at once (of a 3-frame median, so single outliers don't count) and drifts up slowly
+//! otherwise, so a wrong minimum is forgotten.
+
+use crate::TypingError;
+
+/// Parameters of [`HeightReference`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AdaptParams {
+    /// Measured height minus pad height before a finger's floor is known (mm; default 4).
+    pub default_offset_mm: f64,
+    /// How fast the floor rises when nothing goes lower (mm/s; default 0.5).
+    pub rise_mm_s: f64,
+    /// Lowest measured height accepted as a floor (mm; default −15).
+    pub min_floor_mm: f64,
+}
+
+impl Default for AdaptParams {
+    fn default() -> Self {
+        Self {
+            default_offset_mm: 4.0,
+            rise_mm_s: 0.5,
+            min_floor_mm: -15.0,
+        }
+    }
+}
+
+impl AdaptParams {
+    /// Checks every range.
+    ///
+    /// # Errors
+    /// [`TypingError::InvalidParam`] naming the field.
+    pub fn validate(&self) -> Result<(), TypingError> {
+        if !(self.default_offset_mm.is_finite() && self.default_offset_mm.abs() < 50.0) {
+            return Err(TypingError::InvalidParam {
+                name: "default_offset_mm",
+                got: self.default_offset_mm.to_string(),
+                expected: "|value| < 50 mm",
+            });
+        }
+        if !(self.rise_mm_s >= 0.0 && self.rise_mm_s < 100.0) {
+            return Err(TypingError::InvalidParam {
+                name: "rise_mm_s",
+                got: self.rise_mm_s.to_string(),
+                expected: "0 ≤ value < 100 mm/s",
+            });
+        }
+        Ok(())
+    }
+}
+
+#[derive(Clone, Copy, Debug, Default)]
+struct FingerFloor {
+    recent: [f64; 3],
+    n: usize,
+    floor: Option<f64>,
+    last_t: f64,
+}
+
+/// Per-finger floors; turns measured heights into pad heights.
+#[derive(Clone, Debug)]
+pub struct HeightReference {
+    params: AdaptParams,
+    /// Depth of a press below the key tops (mm): the key travel, 0 on paper.
+    travel_mm: f64,
+    fingers: [FingerFloor; 10],
+}
+
+impl HeightReference {
+    /// A reference for a keyboard whose keys travel `travel_mm` (0 for paper).
+    ///
+    /// # Errors
+    /// Invalid parameters.
+    pub fn new(params: AdaptParams, travel_mm: f64) -> Result<Self, TypingError> {
+        params.validate()?;
+        Ok(Self {
+            params,
+            travel_mm,
+            fingers: [FingerFloor::default(); 10],
+        })
+    }
+
+    /// The pad height for finger `i` measured at `h` (mm) at time `t_ms`.
+    pub fn update(&mut self, i: usize, t_ms: f64, h: f64) -> f64 {
+        let p = self.params;
+        let f = &mut self.fingers[i];
+        f.recent = [f.recent[1], f.recent[2], h];
+        f.n += 1;
+        if let Some(fl) = f.floor.as_mut() {
+            *fl += p.rise_mm_s * ((t_ms - f.last_t).max(0.0) / 1000.0);
+        }
+        f.last_t = t_ms;
+        if f.n >= 3 {
+            let mut r = f.recent;
+            r.sort_by(f64::total_cmp);
+            let med = r[1];
+            if med >= p.min_floor_mm && f.floor.is_none_or(|fl| med < fl) {
+                f.floor = Some(med);
+            }
+        }
+        match f.floor {
+            // Only a floor that lies below the default offset's prediction is trusted: before
+            // the finger has pressed, its floor is just its lowest hover.
+            Some(fl) if fl < p.default_offset_mm - self.travel_mm + 3.0 => h - fl - self.travel_mm,
+            _ => h - p.default_offset_mm,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! A finger measured 5 mm too high that hovers at 12 and presses to −4 (travel 4): after
+    //! its first press the reference must report the press bottom at −4 ± 0.1 and the hover
+    //! at 12 ± 0.5 (the floor drifts up 0.5 mm/s over the 1 s between presses).
+    use super::*;
+
+    #[test]
+    fn floor_learns_the_key_bottom() {
+        let mut r = HeightReference::new(AdaptParams::default(), 4.0).unwrap();
+        let mut t = 0.0;
+        let mut out = Vec::new();
+        for cycle in 0..3 {
+            for k in 0..60 {
+                let pad = if (20..30).contains(&k) { -4.0 } else { 12.0 };
+                out.push((cycle, k, r.update(2, t, pad + 5.0)));
+                t += 1000.0 / 60.0;
+            }
+        }
+        let last: Vec<_> = out.iter().filter(|o| o.0 == 2).collect();
+        assert!((last[25].2 + 4.0).abs() < 0.1, "{:?}", last[25]);
+        assert!((last[50].2 - 12.0).abs() < 0.5, "{:?}", last[50]);
+    }
+}

@@ -1,0 +1,282 @@
+//! The whole recogniser: stereo frames in, key events out.
+//!
+//! ```text
+//! frame ─► rectify (ROI) ─► fingertips (frontier points) ─► identities (tracker)
+//!   │                                                          │
+//!   └─(first frame) register keyboard (plane + layout)         ▼
+//!                                        press state machine ─► key events
+//! ```
+//! The first frame is rectified whole and registers the keyboard; from then on only the rows
+//! and columns where the keyboard and hands up to [`RecognizerParams::roi_height_mm`] above it
+//! can appear are rectified.
+
+use stereotype_calib::Rig;
+use stereotype_core::{Image, Rect, Rgb8, Size};
+use stereotype_layout::{Finger, Layout};
+
+use crate::TypingError;
+use crate::adapt::{AdaptParams, HeightReference};
+use crate::event::KeyEvent;
+use crate::press::{PressDetector, PressParams, TipSample};
+use crate::rectify::StereoRectifier;
+use crate::register::{KeyboardPose, Registration, RegistrationParams, register_keyboard};
+use crate::source::StereoFrame;
+use crate::tips::{Tip, TipDetector, TipParams};
+use crate::track::{FingerTracker, TrackParams};
+
+/// Parameters of every stage.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct RecognizerParams {
+    /// Keyboard registration.
+    pub registration: RegistrationParams,
+    /// Fingertip detection.
+    pub tips: TipParams,
+    /// Finger identities.
+    pub track: TrackParams,
+    /// Per-finger height reference.
+    pub adapt: AdaptParams,
+    /// Key travel of a mechanical keyboard (mm; 0 = default 4).
+    pub travel_mm: f64,
+    /// Press detection; `None` picks mechanical or printed from the registration.
+    pub press: Option<PressParams>,
+    /// Height above the keys the rectified region covers (mm; 0 = default 60).
+    pub roi_height_mm: f64,
+}
+
+/// What the recogniser saw in the last frame (for overlays and diagnostics).
+#[derive(Clone, Debug, Default)]
+pub struct FrameReport {
+    /// Frame index.
+    pub frame: usize,
+    /// Tips found (before identities).
+    pub tips: Vec<Tip>,
+    /// Per finger (`Finger::ALL` order) the sample given to the press detector.
+    pub samples: Vec<TipSample>,
+}
+
+/// Runs the typing pipeline on one stream of stereo frames.
+pub struct Recognizer {
+    params: RecognizerParams,
+    layout: Layout,
+    rectifier: StereoRectifier,
+    registration: Option<Registration>,
+    tips: TipDetector,
+    tracker: FingerTracker,
+    press: Option<PressDetector>,
+    heights: Option<HeightReference>,
+    left: Image<Rgb8>,
+    right: Image<Rgb8>,
+    events: Vec<KeyEvent>,
+    report: FrameReport,
+    last_t_ns: Option<i64>,
+}
+
+impl Recognizer {
+    /// A recogniser for frames of `size` from `rig`, typing on `layout`.
+    ///
+    /// # Errors
+    /// Invalid parameters, or a rig that does not fit the frames.
+    pub fn new(
+        rig: &Rig,
+        size: Size,
+        layout: Layout,
+        params: RecognizerParams,
+    ) -> Result<Self, TypingError> {
+        let rectifier = StereoRectifier::new(rig, size)?;
+        let tips = TipDetector::new(params.tips)?;
+        let tracker = FingerTracker::new(params.track, &layout)?;
+        if let Some(p) = &params.press {
+            p.validate()?;
+        }
+        Ok(Self {
+            params,
+            layout,
+            rectifier,
+            registration: None,
+            tips,
+            tracker,
+            press: None,
+            heights: None,
+            left: Image::new(0, 0),
+            right: Image::new(0, 0),
+            events: Vec::new(),
+            report: FrameReport::default(),
+            last_t_ns: None,
+        })
+    }
+
+    /// The layout typed on.
+    #[must_use]
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+
+    /// The rectifier (geometry and region in use).
+    #[must_use]
+    pub fn rectifier(&self) -> &StereoRectifier {
+        &self.rectifier
+    }
+
+    /// The keyboard registration, once the first frame is processed.
+    #[must_use]
+    pub fn registration(&self) -> Option<&Registration> {
+        self.registration.as_ref()
+    }
+
+    /// The rectified left ROI of the last frame.
+    #[must_use]
+    pub fn rectified_left(&self) -> &Image<Rgb8> {
+        &self.left
+    }
+
+    /// What the last frame produced.
+    #[must_use]
+    pub fn report(&self) -> &FrameReport {
+        &self.report
+    }
+
+    fn set_roi(&mut self, pose: &KeyboardPose) {
+        let g = *self.rectifier.geometry();
+        let b = self.layout.bounds();
+        let m = self.params.tips.margin_mm + 10.0;
+        let top = if self.params.roi_height_mm > 0.0 {
+            self.params.roi_height_mm
+        } else {
+            60.0
+        };
+        let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+        for (u, v) in [
+            (b.u - m, b.v - m),
+            (b.u + b.w + m, b.v - m),
+            (b.u + b.w + m, b.v + b.h + m),
+            (b.u - m, b.v + b.h + m),
+        ] {
+            for h in [-10.0, top] {
+                if let Some((x, y, _)) = g.project(&pose.to_camera(u, v, h)) {
+                    x0 = x0.min(x);
+                    x1 = x1.max(x);
+                    y0 = y0.min(y);
+                    y1 = y1.max(y);
+                }
+            }
+        }
+        let (w, h) = (g.size.width as f64, g.size.height as f64);
+        let y0 = (y0 - 4.0).clamp(0.0, h - 1.0) as usize;
+        let y1 = (y1 + 4.0).clamp(1.0, h) as usize;
+        let _ = (x0, x1, w);
+        // Full width: the right view needs columns left of the keyboard (disparity), and the
+        // rows are what costs.
+        self.rectifier
+            .set_roi(Rect::new(0, y0, g.size.width, (y1 - y0).max(1)));
+    }
+
+    /// Processes one frame and returns the key events it completed.
+    ///
+    /// # Errors
+    /// A frame of the wrong size, timestamps that do not increase, or a registration failure
+    /// on the first frame.
+    pub fn process(&mut self, frame: &StereoFrame) -> Result<&[KeyEvent], TypingError> {
+        self.events.clear();
+        if let Some(t) = self.last_t_ns
+            && frame.t_ns <= t
+        {
+            return Err(TypingError::InvalidParam {
+                name: "frame timestamp",
+                got: format!("{} ns after {} ns (frame {})", frame.t_ns, t, frame.index),
+                expected: "timestamps that increase from frame to frame",
+            });
+        }
+        self.last_t_ns = Some(frame.t_ns);
+        self.rectifier.rectify(
+            &frame.left.view(),
+            &frame.right.view(),
+            &mut self.left,
+            &mut self.right,
+        )?;
+        if self.registration.is_none() {
+            let reg = register_keyboard(
+                &self.left.view(),
+                &self.right.view(),
+                self.rectifier.geometry(),
+                &self.layout,
+                &self.params.registration,
+            )?;
+            let press = match self.params.press {
+                Some(p) => p,
+                None if reg.pose.printed => PressParams::printed(),
+                None => PressParams::default(),
+            };
+            self.press = Some(PressDetector::new(press)?);
+            let travel = if reg.pose.printed {
+                0.0
+            } else if self.params.travel_mm > 0.0 {
+                self.params.travel_mm
+            } else {
+                4.0
+            };
+            self.heights = Some(HeightReference::new(self.params.adapt, travel)?);
+            let pose = reg.pose;
+            self.registration = Some(reg);
+            // Detect on the full frame once, then narrow the region.
+            self.detect(frame, &pose);
+            self.set_roi(&pose);
+            return Ok(&self.events);
+        }
+        let pose = self.registration.as_ref().map(|r| r.pose);
+        if let Some(pose) = pose {
+            self.detect(frame, &pose);
+        }
+        Ok(&self.events)
+    }
+
+    fn detect(&mut self, frame: &StereoFrame, pose: &KeyboardPose) {
+        let roi = self.rectifier.roi();
+        let geometry = *self.rectifier.geometry();
+        let tips = self
+            .tips
+            .detect(&self.left, &self.right, roi, &geometry, pose, &self.layout)
+            .to_vec();
+        let ids = self.tracker.update(frame.index, &tips);
+        let mut samples = Vec::with_capacity(10);
+        for (i, (f, id)) in Finger::ALL.iter().zip(ids).enumerate() {
+            match id {
+                Some(j) => {
+                    let mut t = tips[j];
+                    if let Some(r) = self.tracker.radius(i) {
+                        t.set_radius(r, pose);
+                    }
+                    let h = match self.heights.as_mut() {
+                        Some(r) => r.update(i, frame.t_ms(), t.height_mm),
+                        None => t.height_mm,
+                    };
+                    samples.push(TipSample {
+                        finger: *f,
+                        pos_mm: t.pos_mm,
+                        height_mm: h,
+                        valid: true,
+                    });
+                }
+                None => samples.push(TipSample {
+                    finger: *f,
+                    pos_mm: [0.0, 0.0],
+                    height_mm: f64::NAN,
+                    valid: false,
+                }),
+            }
+        }
+        if let Some(p) = self.press.as_mut() {
+            p.update(
+                frame.index,
+                frame.t_ms(),
+                &samples,
+                &self.layout,
+                &mut self.events,
+            );
+        }
+        self.report = FrameReport {
+            frame: frame.index,
+            tips,
+            samples,
+        };
+    }
+}

@@ -1,0 +1,810 @@
+//! Stage 2: keyboard registration — where the layout's keys are in the rectified left camera.
+//!
+//! 1. **Plane from depth.** Semi-global matching on one rectified pair, every second pixel
+//!    back-projected, and a RANSAC plane: the dominant plane (usually the desk). A second plane
+//!    parallel to it and 6–45 mm away is the key tops of a mechanical keyboard; without one the
+//!    keyboard is flat (printed on paper) and lies in the desk plane.
+//! 2. **Position in the plane.** The rectified image is resampled onto the key-top plane (an
+//!    orthographic top view, 1 mm per pixel). The layout's key cells are matched against it: a
+//!    key's inside is brighter than the gaps between keys on every keyboard we know (dark caps
+//!    over a darker case, white printed keys with dark outlines), so the score of a placement is
+//!    `mean(inside samples) − mean(gap samples)`. An exhaustive search over rotation (±25°
+//!    about the camera's x direction) and translation at 4 mm, then refinement at 2 mm and 1 mm,
+//!    finds the placement. This is direct alignment to the layout's appearance rather than sparse
+//!    features, because keyboards are periodic and sparse descriptors are ambiguous on them.
+//! 3. Or the user gives the four corners of the layout's outline in the left image
+//!    ([`RegistrationParams::corners`]), and only the plane comes from depth.
+
+// `!(x > t)` is deliberate throughout: it also rejects NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+use nalgebra::{Matrix3, Point3, Vector3};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use stereotype_core::{Image, ImageView, Rgb8, color::gray_from_rgb};
+use stereotype_geom::Pose;
+use stereotype_geom::plane::{Plane, fit_plane, fit_plane_robust};
+use stereotype_geom::ransac::RansacParams;
+use stereotype_layout::Layout;
+use stereotype_stereo::{SgmMatcher, SgmParams};
+
+use crate::TypingError;
+use crate::rectify::StereoGeometry;
+
+/// Parameters of [`register_keyboard`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct RegistrationParams {
+    /// Disparities searched by the matcher (multiple of 16; default 128: from ~240 mm to
+    /// infinity at f = 512 px, B = 60 mm).
+    pub num_disparities: u32,
+    /// RANSAC inlier distance for the planes (mm; default 3).
+    pub plane_threshold_mm: f64,
+    /// Height range above (or below) the first plane searched for the second (mm).
+    pub key_band_mm: [f64; 2],
+    /// Smallest number of inliers for the second plane to count as key tops.
+    pub min_key_inliers: usize,
+    /// Rotation searched about the camera's x direction (degrees, ±).
+    pub max_angle_deg: f64,
+    /// The layout's outline corners in the left rectified image (top-left, top-right,
+    /// bottom-right, bottom-left of [`Layout::bounds`]); when set, no appearance search.
+    pub corners: Option<[(f64, f64); 4]>,
+    /// Depth below the key tops where the gaps between caps show the plate (mm; default 6:
+    /// caps stand 6–9 mm above the plate). Unused for printed keyboards.
+    pub gap_depth_mm: f64,
+    /// Pixels with `2R − G − B` above this (skin, wood) are not keyboard (default 40).
+    pub chroma_threshold: f64,
+    /// Seed of the RANSAC sampler.
+    pub seed: u64,
+}
+
+impl Default for RegistrationParams {
+    fn default() -> Self {
+        Self {
+            num_disparities: 128,
+            plane_threshold_mm: 3.0,
+            key_band_mm: [6.0, 45.0],
+            min_key_inliers: 1500,
+            max_angle_deg: 25.0,
+            corners: None,
+            gap_depth_mm: 6.0,
+            chroma_threshold: 40.0,
+            seed: 7,
+        }
+    }
+}
+
+/// Where the keyboard is: its frame in the rectified left camera (DESIGN.md §3: X = u,
+/// Y = v, Z into the keys; the origin is the layout's (0, 0) on the key-top plane).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KeyboardPose {
+    /// `X_cam = R·X_kb + t` (mm).
+    pub cam_from_keyboard: Pose,
+    /// True when no key-top plane above the desk was found (a printed keyboard).
+    pub printed: bool,
+    /// Appearance score of the placement: correlation of the image with the layout's key
+    /// cells (+1) and gaps (−1), in [−1, 1]; NaN when the corners were given.
+    pub score: f64,
+}
+
+impl KeyboardPose {
+    /// `(u, v, height)` of a camera-frame point: layout coordinates and height above the key
+    /// tops (mm, + up).
+    #[must_use]
+    pub fn to_keyboard(&self, p: &Point3<f64>) -> [f64; 3] {
+        let q = self.cam_from_keyboard.rotation.transpose()
+            * (p.coords - self.cam_from_keyboard.translation);
+        [q.x, q.y, -q.z]
+    }
+
+    /// The camera-frame point at layout `(u, v)` and `height` above the key tops.
+    #[must_use]
+    pub fn to_camera(&self, u: f64, v: f64, height: f64) -> Point3<f64> {
+        Point3::from(
+            self.cam_from_keyboard.rotation * Vector3::new(u, v, -height)
+                + self.cam_from_keyboard.translation,
+        )
+    }
+
+    /// The key-top plane's unit normal pointing up (away from the keys), camera frame.
+    #[must_use]
+    pub fn up(&self) -> Vector3<f64> {
+        -self.cam_from_keyboard.rotation.column(2).into_owned()
+    }
+}
+
+/// What registration measured on the way, for overlays and diagnostics.
+#[derive(Clone, Debug)]
+pub struct Registration {
+    /// The result.
+    pub pose: KeyboardPose,
+    /// The dominant plane (camera frame, normal toward the camera).
+    pub desk: Plane,
+    /// The key-top plane (equal to `desk` for a printed keyboard).
+    pub keys: Plane,
+    /// Disparity of the registration pair (NaN = none).
+    pub disparity: Image<f32>,
+}
+
+fn oriented(mut p: Plane) -> Plane {
+    // Camera at the origin: signed distance of the origin is d; make it positive.
+    if p.d < 0.0 {
+        p.normal = -p.normal;
+        p.d = -p.d;
+    }
+    p
+}
+
+/// Registers `layout` in a rectified pair (full rectified images, left reference).
+///
+/// # Errors
+/// [`TypingError::Registration`] when no plane or no placement is found; matcher errors.
+pub fn register_keyboard(
+    left: &ImageView<'_, Rgb8>,
+    right: &ImageView<'_, Rgb8>,
+    geometry: &StereoGeometry,
+    layout: &Layout,
+    params: &RegistrationParams,
+) -> Result<Registration, TypingError> {
+    let gl = gray_from_rgb(left);
+    let gr = gray_from_rgb(right);
+    let mut sgm = SgmMatcher::new(SgmParams {
+        num_disparities: params.num_disparities,
+        ..SgmParams::default()
+    })?;
+    let disparity = sgm.compute_alloc(&gl.view(), &gr.view())?;
+    let mut pts = Vec::new();
+    for y in (0..disparity.height()).step_by(2) {
+        for (x, &d) in disparity.row(y).iter().enumerate().step_by(2) {
+            if d.is_finite()
+                && let Some(p) = geometry.point(x as f64, y as f64, f64::from(d))
+            {
+                pts.push(p);
+            }
+        }
+    }
+    let fail = |reason: String| TypingError::Registration { reason };
+    if pts.len() < 500 {
+        return Err(fail(format!(
+            "only {} pixels have a disparity in the first frame (is the pair rectified and textured?)",
+            pts.len()
+        )));
+    }
+    let rp = RansacParams {
+        threshold: params.plane_threshold_mm,
+        max_iterations: 500,
+        ..RansacParams::default()
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
+    let (p1, _) = fit_plane_robust(&pts, &rp, &mut rng)
+        .map_err(|e| fail(format!("no dominant plane: {e}")))?;
+    let p1 = oriented(p1);
+    let [lo, hi] = params.key_band_mm;
+    let band: Vec<Point3<f64>> = pts
+        .iter()
+        .filter(|p| {
+            let h = p1.signed_distance(p).abs();
+            h >= lo && h <= hi
+        })
+        .copied()
+        .collect();
+    let mut desk = p1;
+    let mut keys = p1;
+    let mut printed = true;
+    if band.len() >= params.min_key_inliers
+        && let Ok((p2, inl)) = fit_plane_robust(
+            &band,
+            &RansacParams {
+                threshold: 2.0,
+                ..rp
+            },
+            &mut rng,
+        )
+    {
+        let p2 = oriented(p2);
+        let parallel = p2.normal.dot(&p1.normal) > 10f64.to_radians().cos();
+        if parallel && inl.len() >= params.min_key_inliers {
+            let mean_h = inl
+                .iter()
+                .map(|&i| p1.signed_distance(&band[i]))
+                .sum::<f64>()
+                / inl.len() as f64;
+            printed = false;
+            if mean_h > 0.0 {
+                keys = p2;
+            } else {
+                desk = p2;
+                keys = p1;
+            }
+        }
+    }
+    let pose = match params.corners {
+        Some(c) => pose_from_corners(&keys, geometry, layout, c, printed)?,
+        None => {
+            let inliers: Vec<Point3<f64>> = pts
+                .iter()
+                .filter(|p| keys.signed_distance(p).abs() < params.plane_threshold_mm)
+                .copied()
+                .collect();
+            search_layout(left, geometry, layout, &keys, &inliers, params, printed)?
+        }
+    };
+    // Refit the key plane on the key cells (inset) only, which excludes hands and case.
+    let on_keys: Vec<Point3<f64>> = pts
+        .iter()
+        .filter(|p| {
+            let [u, v, h] = pose.to_keyboard(p);
+            h.abs() < 2.5
+                && layout.key_at(u, v).is_some_and(|k| {
+                    let r = k.rect;
+                    u > r.u + 4.0 && u < r.u + r.w - 4.0 && v > r.v + 4.0 && v < r.v + r.h - 4.0
+                })
+        })
+        .copied()
+        .collect();
+    let mut pose = pose;
+    if on_keys.len() >= 200
+        && let Ok(p) = fit_plane(&on_keys)
+    {
+        let p = oriented(p);
+        if p.normal.dot(&keys.normal) > 3f64.to_radians().cos() {
+            keys = p;
+            pose = repose_on_plane(&pose, &keys);
+        }
+    }
+    Ok(Registration {
+        pose,
+        desk,
+        keys,
+        disparity,
+    })
+}
+
+/// Moves a pose onto `plane` keeping its in-plane placement (projects origin and axes).
+fn repose_on_plane(pose: &KeyboardPose, plane: &Plane) -> KeyboardPose {
+    let n = plane.normal;
+    let r = pose.cam_from_keyboard.rotation;
+    let o = pose.cam_from_keyboard.translation;
+    let o = o - n * (n.dot(&o) + plane.d);
+    let u = (r.column(0) - n * n.dot(&r.column(0))).normalize();
+    let z = -n;
+    let v = z.cross(&u);
+    KeyboardPose {
+        cam_from_keyboard: Pose::new(Matrix3::from_columns(&[u, v, z]), o),
+        ..*pose
+    }
+}
+
+/// A 2D frame on a plane: origin, right and toward-the-camera directions.
+struct PlaneFrame {
+    o: Vector3<f64>,
+    e1: Vector3<f64>,
+    e2: Vector3<f64>,
+    n: Vector3<f64>,
+}
+
+impl PlaneFrame {
+    fn new(plane: &Plane) -> Self {
+        let n = plane.normal;
+        let x = Vector3::x();
+        let e1 = (x - n * n.dot(&x)).normalize();
+        let e2 = -n.cross(&e1);
+        Self {
+            o: -plane.d * n,
+            e1,
+            e2,
+            n,
+        }
+    }
+    fn point(&self, a: f64, b: f64) -> Point3<f64> {
+        Point3::from(self.o + self.e1 * a + self.e2 * b)
+    }
+    fn coords(&self, p: &Point3<f64>) -> (f64, f64) {
+        let q = p.coords - self.o;
+        (q.dot(&self.e1), q.dot(&self.e2))
+    }
+    /// The pose of a layout placed with its centre `c` at plane `(ta, tb)`, rotated by `theta`.
+    fn pose(&self, c: (f64, f64), theta: f64, ta: f64, tb: f64) -> Pose {
+        let (s, co) = theta.sin_cos();
+        let a0 = ta + co * -c.0 - s * -c.1;
+        let b0 = tb + s * -c.0 + co * -c.1;
+        let u = self.e1 * co + self.e2 * s;
+        let v = -self.e1 * s + self.e2 * co;
+        let z = -self.n;
+        Pose::new(
+            Matrix3::from_columns(&[u, v, z]),
+            self.o + self.e1 * a0 + self.e2 * b0,
+        )
+    }
+}
+
+/// Layout sample points relative to the layout centre: inside key cells and on their borders.
+struct Template {
+    inside: Vec<(f64, f64)>,
+    gaps: Vec<(f64, f64)>,
+}
+
+impl Template {
+    /// `paper_margin`: also sample a band 3–9 mm outside the keys as "inside" (the blank
+    /// paper around a printed keyboard), which breaks the row-periodicity of the key grid.
+    fn new(layout: &Layout, step: f64, paper_margin: bool) -> Self {
+        let b = layout.bounds();
+        let (cu, cv) = (b.u + b.w / 2.0, b.v + b.h / 2.0);
+        let mut inside = Vec::new();
+        if paper_margin {
+            for off in [3.0, 6.0, 9.0] {
+                let (u0, u1, v0, v1) = (b.u - off, b.u + b.w + off, b.v - off, b.v + b.h + off);
+                let nu = ((u1 - u0) / step).ceil() as usize;
+                let nv = ((v1 - v0) / step).ceil() as usize;
+                for i in 0..=nu {
+                    let u = u0 + (u1 - u0) * i as f64 / nu as f64;
+                    inside.push((u - cu, v0 - cv));
+                    inside.push((u - cu, v1 - cv));
+                }
+                for j in 1..nv {
+                    let v = v0 + (v1 - v0) * j as f64 / nv as f64;
+                    inside.push((u0 - cu, v - cv));
+                    inside.push((u1 - cu, v - cv));
+                }
+            }
+        }
+        let mut gaps = Vec::new();
+        for k in layout.keys() {
+            let r = k.rect;
+            let inset = 4.0f64.min(r.w / 3.0).min(r.h / 3.0);
+            let nu = ((r.w - 2.0 * inset) / step).floor() as usize + 1;
+            let nv = ((r.h - 2.0 * inset) / step).floor() as usize + 1;
+            for i in 0..nu {
+                for j in 0..nv {
+                    let u = if nu == 1 {
+                        r.u + r.w / 2.0
+                    } else {
+                        r.u + inset + (r.w - 2.0 * inset) * i as f64 / (nu - 1) as f64
+                    };
+                    let v = if nv == 1 {
+                        r.v + r.h / 2.0
+                    } else {
+                        r.v + inset + (r.h - 2.0 * inset) * j as f64 / (nv - 1) as f64
+                    };
+                    inside.push((u - cu, v - cv));
+                }
+            }
+            let per_u = ((r.w / step).round() as usize).max(1);
+            let per_v = ((r.h / step).round() as usize).max(1);
+            for i in 0..per_u {
+                let u = r.u + (i as f64 + 0.5) * r.w / per_u as f64;
+                gaps.push((u - cu, r.v - cv));
+                gaps.push((u - cu, r.v + r.h - cv));
+            }
+            for j in 0..per_v {
+                let v = r.v + (j as f64 + 0.5) * r.h / per_v as f64;
+                gaps.push((r.u - cu, v - cv));
+                gaps.push((r.u + r.w - cu, v - cv));
+            }
+        }
+        Self { inside, gaps }
+    }
+}
+
+/// A top view of the plane: grey per cell, NaN where the plane is not seen.
+struct TopView {
+    img: Image<f32>,
+    /// The same cells on the plane `gap_depth` below the key tops, where the gaps between caps
+    /// show the keyboard's plate (seen with parallax from a tilted camera).
+    low: Image<f32>,
+    a0: f64,
+    b0: f64,
+    scale: f64,
+}
+
+impl TopView {
+    fn sample(&self, img: &Image<f32>, a: f64, b: f64) -> f32 {
+        let x = (a - self.a0) / self.scale;
+        let y = (b - self.b0) / self.scale;
+        let (w, h) = (img.width() as f64, img.height() as f64);
+        if !(x >= 0.0 && y >= 0.0 && x < w - 1.0 && y < h - 1.0) {
+            return f32::NAN;
+        }
+        let (xi, yi) = (x as usize, y as usize);
+        let (fx, fy) = ((x - xi as f64) as f32, (y - yi as f64) as f32);
+        let r0 = img.row(yi);
+        let r1 = img.row(yi + 1);
+        let top = r0[xi] * (1.0 - fx) + r0[xi + 1] * fx;
+        let bot = r1[xi] * (1.0 - fx) + r1[xi + 1] * fx;
+        top * (1.0 - fy) + bot * fy
+    }
+
+    fn half(&self) -> TopView {
+        let halve = |s: &Image<f32>| {
+            let (w, h) = (s.width() / 2, s.height() / 2);
+            Image::from_fn(w.max(1), h.max(1), |x, y| {
+                let v = s.row(2 * y)[2 * x]
+                    + s.row(2 * y)[(2 * x + 1).min(s.width() - 1)]
+                    + s.row((2 * y + 1).min(s.height() - 1))[2 * x]
+                    + s.row((2 * y + 1).min(s.height() - 1))[(2 * x + 1).min(s.width() - 1)];
+                v / 4.0
+            })
+        };
+        TopView {
+            img: halve(&self.img),
+            low: halve(&self.low),
+            a0: self.a0 + self.scale / 2.0,
+            b0: self.b0 + self.scale / 2.0,
+            scale: self.scale * 2.0,
+        }
+    }
+
+    /// Score of the template placed at `(ta, tb)` rotated by `theta`: the normalised
+    /// cross-correlation of the samples with +1 inside keys and −1 on the gaps (in [−1, 1]).
+    fn score(&self, t: &Template, theta: f64, ta: f64, tb: f64) -> f64 {
+        let (s, c) = theta.sin_cos();
+        let mut acc = Ncc::default();
+        for (pts, sign, img) in [(&t.inside, 1.0, &self.img), (&t.gaps, -1.0, &self.low)] {
+            for &(u, v) in pts.iter() {
+                let g = self.sample(img, ta + c * u - s * v, tb + s * u + c * v);
+                if g.is_finite() {
+                    acc.add(f64::from(g), sign);
+                }
+            }
+        }
+        acc.value(t.inside.len() + t.gaps.len())
+    }
+
+    /// [`Self::score`] for every integer-pixel placement centre in `[i0, i1) × [j0, j1)` at
+    /// one rotation, with the template rounded to whole pixels (the coarse search).
+    fn scores_coarse(
+        &self,
+        t: &Template,
+        theta: f64,
+        (i0, i1): (usize, usize),
+        (j0, j1): (usize, usize),
+        out: &mut Vec<(f64, f64, f64, f64)>,
+    ) {
+        let (s, c) = theta.sin_cos();
+        let offs: Vec<(isize, isize, f64)> = t
+            .inside
+            .iter()
+            .map(|p| (p, 1.0))
+            .chain(t.gaps.iter().map(|p| (p, -1.0)))
+            .map(|(&(u, v), sign)| {
+                (
+                    ((c * u - s * v) / self.scale).round() as isize,
+                    ((s * u + c * v) / self.scale).round() as isize,
+                    sign,
+                )
+            })
+            .collect();
+        let (w, h) = (self.img.width() as isize, self.img.height() as isize);
+        for j in j0..j1 {
+            for i in i0..i1 {
+                let mut acc = Ncc::default();
+                for &(dx, dy, sign) in &offs {
+                    let (x, y) = (i as isize + dx, j as isize + dy);
+                    if x >= 0 && y >= 0 && x < w && y < h {
+                        let img = if sign > 0.0 { &self.img } else { &self.low };
+                        let g = img.row(y as usize)[x as usize];
+                        if g.is_finite() {
+                            acc.add(f64::from(g), sign);
+                        }
+                    }
+                }
+                let v = acc.value(offs.len());
+                if v.is_finite() {
+                    out.push((
+                        v,
+                        theta,
+                        self.a0 + i as f64 * self.scale,
+                        self.b0 + j as f64 * self.scale,
+                    ));
+                }
+            }
+        }
+    }
+}
+
+/// Running sums for a normalised cross-correlation of grey values with ±1 labels.
+#[derive(Default)]
+struct Ncc {
+    n: f64,
+    sx: f64,
+    sxx: f64,
+    st: f64,
+    stx: f64,
+}
+
+impl Ncc {
+    fn add(&mut self, x: f64, t: f64) {
+        self.n += 1.0;
+        self.sx += x;
+        self.sxx += x * x;
+        self.st += t;
+        self.stx += t * x;
+    }
+    /// NCC times the fraction of `expected` samples seen, or −∞ when fewer than half were.
+    fn value(&self, expected: usize) -> f64 {
+        if self.n < 0.5 * expected as f64 || self.n < 8.0 {
+            return f64::NEG_INFINITY;
+        }
+        let n = self.n;
+        let cov = self.stx - self.st * self.sx / n;
+        let vx = self.sxx - self.sx * self.sx / n;
+        let vt = n - self.st * self.st / n;
+        if !(vx > 1e-9 && vt > 1e-9) {
+            return f64::NEG_INFINITY;
+        }
+        // Weighted by the fraction seen: a placement half over the desk or the hands must
+        // not win on the keys it does cover.
+        cov / (vx * vt).sqrt() * (n / expected as f64).min(1.0)
+    }
+}
+
+/// Grey at a sub-pixel position, or NaN outside the image or where the colour is chromatic
+/// (skin, wood: not part of a keyboard's grey or black-and-white pattern).
+fn sample_rgb(img: &ImageView<'_, Rgb8>, x: f64, y: f64, chroma: f64) -> f32 {
+    let (w, h) = (img.width() as f64, img.height() as f64);
+    if !(x >= 0.0 && y >= 0.0 && x < w - 1.0 && y < h - 1.0) {
+        return f32::NAN;
+    }
+    let (xi, yi) = (x as usize, y as usize);
+    let (fx, fy) = (x - xi as f64, y - yi as f64);
+    let r0 = img.row(yi);
+    let r1 = img.row(yi + 1);
+    let mut c = [0.0f64; 3];
+    for (k, ck) in c.iter_mut().enumerate() {
+        let top = f64::from(r0[xi][k]) * (1.0 - fx) + f64::from(r0[xi + 1][k]) * fx;
+        let bot = f64::from(r1[xi][k]) * (1.0 - fx) + f64::from(r1[xi + 1][k]) * fx;
+        *ck = top * (1.0 - fy) + bot * fy;
+    }
+    if 2.0 * c[0] - c[1] - c[2] > chroma {
+        return f32::NAN;
+    }
+    (0.299 * c[0] + 0.587 * c[1] + 0.114 * c[2]) as f32
+}
+
+fn top_view(
+    rgb: &ImageView<'_, Rgb8>,
+    geometry: &StereoGeometry,
+    frame: &PlaneFrame,
+    range: [f64; 4],
+    scale: f64,
+    gap_depth: f64,
+    chroma: f64,
+) -> TopView {
+    let [a0, a1, b0, b1] = range;
+    let w = (((a1 - a0) / scale).ceil() as usize).clamp(8, 1500);
+    let h = (((b1 - b0) / scale).ceil() as usize).clamp(8, 1500);
+    let at = |i: usize, j: usize, depth: f64| {
+        let p = frame.point(a0 + i as f64 * scale, b0 + j as f64 * scale);
+        let p = Point3::from(p.coords - frame.n * depth);
+        match geometry.project(&p) {
+            Some((x, y, _)) => sample_rgb(rgb, x, y, chroma),
+            None => f32::NAN,
+        }
+    };
+    let img = Image::from_fn(w, h, |i, j| at(i, j, 0.0));
+    let low = if gap_depth > 0.0 {
+        Image::from_fn(w, h, |i, j| at(i, j, gap_depth))
+    } else {
+        img.clone()
+    };
+    TopView {
+        img,
+        low,
+        a0,
+        b0,
+        scale,
+    }
+}
+
+fn percentile(v: &mut [f64], q: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+/// Exhaustive coarse search and two refinements of the layout's placement in the plane.
+fn search_layout(
+    rgb: &ImageView<'_, Rgb8>,
+    geometry: &StereoGeometry,
+    layout: &Layout,
+    keys: &Plane,
+    inliers: &[Point3<f64>],
+    params: &RegistrationParams,
+    printed: bool,
+) -> Result<KeyboardPose, TypingError> {
+    let frame = PlaneFrame::new(keys);
+    if inliers.len() < 100 {
+        return Err(TypingError::Registration {
+            reason: "too few points on the key-top plane".into(),
+        });
+    }
+    let (mut aa, mut bb): (Vec<f64>, Vec<f64>) = inliers.iter().map(|p| frame.coords(p)).unzip();
+    let b = layout.bounds();
+    let margin = 40.0;
+    let range = [
+        percentile(&mut aa, 0.01) - margin,
+        percentile(&mut aa, 0.99) + margin,
+        percentile(&mut bb, 0.01) - margin,
+        percentile(&mut bb, 0.99) + margin,
+    ];
+    let gap_depth = if printed { 0.0 } else { params.gap_depth_mm };
+    let fine = top_view(
+        rgb,
+        geometry,
+        &frame,
+        range,
+        1.0,
+        gap_depth,
+        params.chroma_threshold,
+    );
+    let mid = fine.half();
+    let coarse = mid.half();
+    let levels = [(&coarse, 4.0), (&mid, 2.0), (&fine, 1.0)];
+    let templates: Vec<Template> = levels
+        .iter()
+        .map(|(_, s)| Template::new(layout, *s, printed))
+        .collect();
+    // Coarse: every angle step, every 4 mm position whose layout centre is in the range.
+    let max_a = params.max_angle_deg.to_radians();
+    let n_angles = (2.0 * params.max_angle_deg / 2.0).round() as i32;
+    let angles: Vec<f64> = (-n_angles / 2..=n_angles / 2)
+        .map(|i| f64::from(i) * 2f64.to_radians())
+        .filter(|a| a.abs() <= max_a + 1e-9)
+        .collect();
+    // Placement centres: anywhere the layout's middle part stays on the seen plane.
+    let to_px = |v: f64, v0: f64| ((v - v0) / coarse.scale).max(0.0) as usize;
+    let (cw, ch) = (coarse.img.width(), coarse.img.height());
+    let i_range = (
+        to_px(range[0] + b.w * 0.3, coarse.a0).min(cw),
+        (to_px(range[1] - b.w * 0.3, coarse.a0) + 1).min(cw),
+    );
+    let j_range = (
+        to_px(range[2] + b.h * 0.3, coarse.b0).min(ch),
+        (to_px(range[3] - b.h * 0.3, coarse.b0) + 1).min(ch),
+    );
+    let mut cands: Vec<(f64, f64, f64, f64)> = angles
+        .par_iter()
+        .flat_map_iter(|&th| {
+            let mut best = Vec::new();
+            coarse.scores_coarse(&templates[0], th, i_range, j_range, &mut best);
+            best.sort_by(|x, y| y.0.total_cmp(&x.0));
+            best.truncate(3);
+            best
+        })
+        .collect();
+    cands.sort_by(|x, y| y.0.total_cmp(&x.0));
+    cands.truncate(8);
+    if cands.is_empty() {
+        return Err(TypingError::Registration {
+            reason: "the layout does not fit in the visible part of the key-top plane".into(),
+        });
+    }
+    let refine = |view: &TopView, t: &Template, c: (f64, f64, f64, f64), da: f64, dt: f64| {
+        let mut best = c;
+        best.0 = view.score(t, c.1, c.2, c.3);
+        for k in -4..=4 {
+            for i in -3..=3 {
+                for j in -3..=3 {
+                    let th = c.1 + f64::from(k) * da;
+                    let (ta, tb) = (c.2 + f64::from(i) * dt, c.3 + f64::from(j) * dt);
+                    let s = view.score(t, th, ta, tb);
+                    if s > best.0 {
+                        best = (s, th, ta, tb);
+                    }
+                }
+            }
+        }
+        best
+    };
+    let best = cands
+        .par_iter()
+        .map(|&c| {
+            let c = refine(levels[1].0, &templates[1], c, 0.5f64.to_radians(), 2.0);
+            let c = refine(levels[2].0, &templates[2], c, 0.125f64.to_radians(), 0.7);
+            refine(levels[2].0, &templates[2], c, 0.03f64.to_radians(), 0.25)
+        })
+        .reduce(
+            || (f64::NEG_INFINITY, 0.0, 0.0, 0.0),
+            |x, y| if y.0 > x.0 { y } else { x },
+        );
+    if !(best.0 > 0.2) {
+        return Err(TypingError::Registration {
+            reason: format!(
+                "no placement of layout {} matches the image (best correlation {:.2}, expected > 0.2)",
+                layout.name, best.0
+            ),
+        });
+    }
+    let c = (b.u + b.w / 2.0, b.v + b.h / 2.0);
+    Ok(KeyboardPose {
+        cam_from_keyboard: frame.pose(c, best.1, best.2, best.3),
+        printed,
+        score: best.0,
+    })
+}
+
+/// The pose from the layout's four outline corners seen in the left rectified image.
+fn pose_from_corners(
+    keys: &Plane,
+    geometry: &StereoGeometry,
+    layout: &Layout,
+    corners: [(f64, f64); 4],
+    printed: bool,
+) -> Result<KeyboardPose, TypingError> {
+    let frame = PlaneFrame::new(keys);
+    let b = layout.bounds();
+    let model = [
+        (b.u, b.v),
+        (b.u + b.w, b.v),
+        (b.u + b.w, b.v + b.h),
+        (b.u, b.v + b.h),
+    ];
+    let mut seen = [(0.0, 0.0); 4];
+    for (s, &(x, y)) in seen.iter_mut().zip(&corners) {
+        let ray = geometry.ray(x, y);
+        let den = keys.normal.dot(&ray);
+        if den.abs() < 1e-9 {
+            return Err(TypingError::Registration {
+                reason: format!("corner ({x}, {y}) looks along the key plane"),
+            });
+        }
+        let t = -keys.d / den;
+        if !(t > 0.0) {
+            return Err(TypingError::Registration {
+                reason: format!("corner ({x}, {y}) is above the horizon of the key plane"),
+            });
+        }
+        *s = frame.coords(&Point3::from(ray * t));
+    }
+    // 2D Procrustes (rotation + translation) of the model corners onto the seen ones.
+    let mc = model
+        .iter()
+        .fold((0.0, 0.0), |a, m| (a.0 + m.0 / 4.0, a.1 + m.1 / 4.0));
+    let sc = seen
+        .iter()
+        .fold((0.0, 0.0), |a, m| (a.0 + m.0 / 4.0, a.1 + m.1 / 4.0));
+    let (mut sxx, mut sxy) = (0.0, 0.0);
+    for (m, s) in model.iter().zip(&seen) {
+        let (mu, mv) = (m.0 - mc.0, m.1 - mc.1);
+        let (su, sv) = (s.0 - sc.0, s.1 - sc.1);
+        sxx += mu * su + mv * sv;
+        sxy += mu * sv - mv * su;
+    }
+    let theta = sxy.atan2(sxx);
+    Ok(KeyboardPose {
+        cam_from_keyboard: frame.pose(mc, theta, sc.0, sc.1),
+        printed,
+        score: f64::NAN,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    //! The plane frame and pose algebra are checked analytically: a placement's pose must map
+    //! the layout centre to the placement and keep the frame right-handed with Z into the keys.
+    use super::*;
+
+    #[test]
+    fn plane_frame_pose_is_consistent() {
+        let plane = oriented(Plane {
+            normal: Vector3::new(0.0, -0.5736, -0.8192).normalize(),
+            d: 400.0,
+        });
+        let f = PlaneFrame::new(&plane);
+        let pose = KeyboardPose {
+            cam_from_keyboard: f.pose((180.0, 70.0), 0.1, 12.0, -30.0),
+            printed: false,
+            score: 0.0,
+        };
+        let r = pose.cam_from_keyboard.rotation;
+        assert!((r.determinant() - 1.0).abs() < 1e-12);
+        let c = pose.to_camera(180.0, 70.0, 0.0);
+        let (a, b) = f.coords(&c);
+        assert!((a - 12.0).abs() < 1e-9 && (b + 30.0).abs() < 1e-9);
+        assert!(plane.signed_distance(&c).abs() < 1e-9);
+        let up = pose.to_camera(180.0, 70.0, 10.0);
+        assert!((plane.signed_distance(&up) - 10.0).abs() < 1e-9);
+        let k = pose.to_keyboard(&up);
+        assert!((k[0] - 180.0).abs() < 1e-9 && (k[1] - 70.0).abs() < 1e-9);
+        assert!((k[2] - 10.0).abs() < 1e-9);
+    }
+}

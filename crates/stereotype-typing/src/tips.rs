@@ -1,0 +1,462 @@
+//! Stage 4a: fingertips in 3D from a rectified pair.
+//!
+//! Over the keyboard the background is keys (dark caps, or white paper with dark legends) and
+//! the hands are skin, so a chroma score `2R − G − B` separates them (a hand is never grey).
+//! In each column of the keyboard's footprint the first skin pixel from the far edge gives the
+//! hands' upper contour `y_top(x)`; fingertips are its prominent local minima.
+//!
+//! **Why the tip point triangulates exactly.** At a local minimum of `y_top` the silhouette is
+//! tangent to an image row, i.e. to an epipolar line of the rectified pair: the point is a
+//! *frontier point*, the same surface point in both views (where the epipolar plane touches the
+//! fingertip). Its disparity comes from matching the silhouette patch around the tip along the
+//! row (SSD on the skin score, parabola sub-pixel) inside the band of disparities the keyboard
+//! plane allows. The fingertip is a sphere of radius `r` (measured from the silhouette width),
+//! so its centre is the frontier point moved by `r` against the epipolar plane's normal, and
+//! the pad is `r` below the centre.
+
+// `!(x > t)` is deliberate throughout: it also rejects NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+use nalgebra::{Point3, Vector3};
+use stereotype_core::{Image, Rect, Rgb8};
+use stereotype_layout::Layout;
+
+use crate::TypingError;
+use crate::rectify::StereoGeometry;
+use crate::register::KeyboardPose;
+
+/// Parameters of [`TipDetector`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TipParams {
+    /// Skin when `2R − G − B` exceeds this (default 40: grey keys and paper give |·| < 15,
+    /// skin under any white light 100 or more).
+    pub chroma_threshold: i32,
+    /// Typical finger width (mm), the scale of the contour analysis (default 16).
+    pub finger_width_mm: f64,
+    /// A tip must stand this far above the contour on both sides (mm, default 5).
+    pub prominence_mm: f64,
+    /// Margin around the layout's keys that still counts as keyboard (mm, default 3).
+    pub margin_mm: f64,
+    /// Heights searched above the key tops (mm): the disparity band.
+    pub height_range_mm: [f64; 2],
+    /// Fingertip radius used when the silhouette width cannot be measured (mm, default 7.5).
+    pub default_radius_mm: f64,
+}
+
+impl Default for TipParams {
+    fn default() -> Self {
+        Self {
+            chroma_threshold: 40,
+            finger_width_mm: 16.0,
+            prominence_mm: 5.0,
+            margin_mm: 3.0,
+            height_range_mm: [-30.0, 150.0],
+            default_radius_mm: 7.5,
+        }
+    }
+}
+
+impl TipParams {
+    /// Checks every range.
+    ///
+    /// # Errors
+    /// [`TypingError::InvalidParam`] naming the field.
+    pub fn validate(&self) -> Result<(), TypingError> {
+        let bad = |name, got: f64, expected| {
+            Err(TypingError::InvalidParam {
+                name,
+                got: got.to_string(),
+                expected,
+            })
+        };
+        if !(0..=400).contains(&self.chroma_threshold) {
+            return bad(
+                "chroma_threshold",
+                f64::from(self.chroma_threshold),
+                "0..=400",
+            );
+        }
+        if !(self.finger_width_mm > 4.0 && self.finger_width_mm < 40.0) {
+            return bad("finger_width_mm", self.finger_width_mm, "4 < value < 40 mm");
+        }
+        if !(self.prominence_mm > 0.0 && self.prominence_mm < 50.0) {
+            return bad("prominence_mm", self.prominence_mm, "0 < value < 50 mm");
+        }
+        if !(self.margin_mm >= 0.0 && self.margin_mm < 100.0) {
+            return bad("margin_mm", self.margin_mm, "0 ≤ value < 100 mm");
+        }
+        let [lo, hi] = self.height_range_mm;
+        if !(lo < 0.0 && hi > 0.0 && hi < 500.0 && lo > -100.0) {
+            return bad("height_range_mm", lo, "−100 < low < 0 < high < 500 mm");
+        }
+        if !(self.default_radius_mm > 2.0 && self.default_radius_mm < 20.0) {
+            return bad(
+                "default_radius_mm",
+                self.default_radius_mm,
+                "2 < value < 20 mm",
+            );
+        }
+        Ok(())
+    }
+}
+
+/// One fingertip found in a frame (no identity yet).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tip {
+    /// Tip point in the rectified left image (full-image pixels).
+    pub left_px: [f64; 2],
+    /// Its disparity (px).
+    pub disparity: f64,
+    /// Fingertip radius (mm), measured from the silhouette width.
+    pub radius_mm: f64,
+    /// Centre of the fingertip, rectified left camera frame (mm).
+    pub center: Point3<f64>,
+    /// The frontier point the pair triangulated (top of the tip), camera frame (mm).
+    pub frontier: Point3<f64>,
+    /// Layout position `(u, v)` of the centre (mm).
+    pub pos_mm: [f64; 2],
+    /// Height of the pad above the key tops (mm, + up).
+    pub height_mm: f64,
+}
+
+impl Tip {
+    /// Re-derives centre, position and pad height for fingertip radius `r` (mm).
+    pub fn set_radius(&mut self, r: f64, pose: &KeyboardPose) {
+        let f = self.frontier;
+        // The epipolar plane through the baseline (x axis) and the frontier point; its normal
+        // points up in the image.
+        let n_epi = Vector3::new(0.0, -f.z, f.y).normalize();
+        self.radius_mm = r;
+        self.center = Point3::from(f.coords - n_epi * r);
+        let [u, v, hc] = pose.to_keyboard(&self.center);
+        self.pos_mm = [u, v];
+        self.height_mm = hc - r;
+    }
+}
+
+/// Finds fingertips in rectified ROI pairs; owns its buffers (no allocation per frame once the
+/// ROI is fixed).
+#[derive(Clone, Debug)]
+pub struct TipDetector {
+    params: TipParams,
+    score_l: Image<u8>,
+    score_r: Image<u8>,
+    span: Vec<(usize, usize)>,
+    ytop: Vec<f64>,
+    tips: Vec<Tip>,
+    px_per_mm: f64,
+}
+
+const SCORE_CAP: i32 = 60;
+
+fn skin_score(img: &Image<Rgb8>, out: &mut Image<u8>, threshold: i32) {
+    if out.width() != img.width() || out.height() != img.height() {
+        *out = Image::new(img.width(), img.height());
+    }
+    for y in 0..img.height() {
+        for (o, p) in out.row_mut(y).iter_mut().zip(img.row(y)) {
+            let s = 2 * i32::from(p[0]) - i32::from(p[1]) - i32::from(p[2]) - threshold;
+            *o = s.clamp(0, SCORE_CAP) as u8;
+        }
+    }
+}
+
+impl TipDetector {
+    /// A detector for `layout` seen at `pose`, working on the rectified region `roi`.
+    ///
+    /// # Errors
+    /// Invalid parameters.
+    pub fn new(params: TipParams) -> Result<Self, TypingError> {
+        params.validate()?;
+        Ok(Self {
+            params,
+            score_l: Image::new(0, 0),
+            score_r: Image::new(0, 0),
+            span: Vec::new(),
+            ytop: Vec::new(),
+            tips: Vec::new(),
+            px_per_mm: 1.0,
+        })
+    }
+
+    /// The parameters.
+    #[must_use]
+    pub fn params(&self) -> &TipParams {
+        &self.params
+    }
+
+    /// The keyboard's footprint per ROI column: the rows `[y0, y1)` (ROI coordinates) between
+    /// the far and near edges of the layout (plus margin) on the key-top plane.
+    fn footprint(
+        &mut self,
+        geometry: &StereoGeometry,
+        pose: &KeyboardPose,
+        layout: &Layout,
+        roi: Rect,
+    ) {
+        let b = layout.bounds();
+        let m = self.params.margin_mm;
+        let corners = [
+            (b.u - m, b.v - m),
+            (b.u + b.w + m, b.v - m),
+            (b.u + b.w + m, b.v + b.h + m),
+            (b.u - m, b.v + b.h + m),
+        ];
+        let px: Vec<(f64, f64)> = corners
+            .iter()
+            .filter_map(|&(u, v)| geometry.project(&pose.to_camera(u, v, 0.0)))
+            .map(|(x, y, _)| (x - roi.x as f64, y - roi.y as f64))
+            .collect();
+        let centre = pose.to_camera(b.u + b.w / 2.0, b.v + b.h / 2.0, 0.0);
+        self.px_per_mm = geometry.f / centre.z.max(1.0);
+        self.span.clear();
+        self.span.resize(roi.width, (0, 0));
+        if px.len() < 4 {
+            return;
+        }
+        for (x, s) in self.span.iter_mut().enumerate() {
+            let xf = x as f64;
+            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+            for i in 0..4 {
+                let (a, c) = (px[i], px[(i + 1) % 4]);
+                if (a.0 - xf) * (c.0 - xf) <= 0.0 && (a.0 - c.0).abs() > 1e-9 {
+                    let t = (xf - a.0) / (c.0 - a.0);
+                    let y = a.1 + t * (c.1 - a.1);
+                    lo = lo.min(y);
+                    hi = hi.max(y);
+                }
+            }
+            if lo.is_finite() {
+                let y0 = lo.max(0.0).ceil() as usize;
+                let y1 = (hi.min(roi.height as f64).floor().max(0.0) as usize).min(roi.height);
+                *s = (y0.min(y1), y1);
+            }
+        }
+    }
+
+    /// The hands' upper contour in the left view (sub-pixel rows, NaN = no skin).
+    fn contour(&mut self) {
+        let sc = &self.score_l;
+        self.ytop.clear();
+        for (x, &(y0, y1)) in self.span.iter().enumerate() {
+            let mut found = f64::NAN;
+            let mut y = y0;
+            while y + 2 < y1 {
+                if sc.row(y)[x] > 0 && sc.row(y + 1)[x] > 0 && sc.row(y + 2)[x] > 0 {
+                    // Sub-pixel: where the score rises through half its cap.
+                    let below = f64::from(sc.row(y + 1)[x]);
+                    let at = f64::from(sc.row(y)[x]);
+                    let above = if y > 0 {
+                        f64::from(sc.row(y - 1)[x])
+                    } else {
+                        0.0
+                    };
+                    let half = f64::from(SCORE_CAP) / 2.0;
+                    found = if at >= half && above < half {
+                        y as f64 - (at - half) / (at - above).max(1e-9)
+                    } else if at < half && below >= half {
+                        y as f64 + (half - at) / (below - at).max(1e-9)
+                    } else {
+                        y as f64
+                    };
+                    break;
+                }
+                y += 1;
+            }
+            self.ytop.push(found);
+        }
+    }
+
+    /// Detects the fingertips of one rectified ROI pair (`left`/`right` cover `roi` of the
+    /// rectified images).
+    pub fn detect(
+        &mut self,
+        left: &Image<Rgb8>,
+        right: &Image<Rgb8>,
+        roi: Rect,
+        geometry: &StereoGeometry,
+        pose: &KeyboardPose,
+        layout: &Layout,
+    ) -> &[Tip] {
+        let p = self.params;
+        skin_score(left, &mut self.score_l, p.chroma_threshold);
+        skin_score(right, &mut self.score_r, p.chroma_threshold);
+        self.footprint(geometry, pose, layout, roi);
+        self.contour();
+        self.tips.clear();
+        let n = self.ytop.len();
+        let w = ((p.finger_width_mm * 0.4 * self.px_per_mm).round() as usize).max(2);
+        let prom = p.prominence_mm * self.px_per_mm;
+        let mut i = 0;
+        while i < n {
+            let y = self.ytop[i];
+            if !y.is_finite() {
+                i += 1;
+                continue;
+            }
+            let lo = i.saturating_sub(w);
+            let hi = (i + w).min(n - 1);
+            let is_min =
+                (lo..i).all(|j| !(self.ytop[j] <= y)) && (i + 1..=hi).all(|j| !(self.ytop[j] < y));
+            if !is_min {
+                i += 1;
+                continue;
+            }
+            // Prominence on each side: the contour must drop by `prom` (or end) before it
+            // comes back above this tip.
+            let side = |range: &mut dyn Iterator<Item = usize>| {
+                let mut rise: f64 = 0.0;
+                for j in range {
+                    let v = self.ytop[j];
+                    if !v.is_finite() {
+                        return f64::INFINITY;
+                    }
+                    if v < y {
+                        break;
+                    }
+                    rise = rise.max(v - y);
+                }
+                rise
+            };
+            let span = 4 * w;
+            let left_rise = side(&mut (i.saturating_sub(span)..i).rev());
+            let right_rise = side(&mut (i + 1..(i + span).min(n)));
+            // A contour that starts at the footprint's far edge is something entering from
+            // beyond the keyboard (an arm, the desk), not a fingertip.
+            let at_edge = y < self.span[i].0 as f64 + 1.5;
+            if !at_edge
+                && left_rise.min(right_rise) >= prom
+                && let Some(t) = self.tip_at(i, roi, geometry, pose)
+            {
+                self.tips.push(t);
+            }
+            i += w;
+        }
+        &self.tips
+    }
+
+    fn tip_at(
+        &self,
+        i: usize,
+        roi: Rect,
+        geometry: &StereoGeometry,
+        pose: &KeyboardPose,
+    ) -> Option<Tip> {
+        let p = self.params;
+        let n = self.ytop.len();
+        let k = 3usize;
+        let y = self.ytop[i];
+        let xs = if i >= k && i + k < n {
+            let (a, c) = (self.ytop[i - k], self.ytop[i + k]);
+            let den = a - 2.0 * y + c;
+            if a.is_finite() && c.is_finite() && den > 1e-6 {
+                (i as f64 + k as f64 * (a - c) / (2.0 * den)).clamp(i as f64 - 1.0, i as f64 + 1.0)
+            } else {
+                i as f64
+            }
+        } else {
+            i as f64
+        };
+        let (xf, yf) = (xs + roi.x as f64, y + roi.y as f64);
+        // Disparity band from the key-top plane at this pixel.
+        let ray = geometry.ray(xf, yf);
+        let up = pose.up();
+        let o = pose.cam_from_keyboard.translation;
+        let band = |h: f64| {
+            let den = up.dot(&ray);
+            let t = (up.dot(&o) + h) / den;
+            (den.abs() > 1e-9 && t > 0.0)
+                .then(|| geometry.project(&Point3::from(ray * t)).map(|q| q.2))?
+        };
+        let (d_lo, d_hi) = match (band(p.height_range_mm[0]), band(p.height_range_mm[1])) {
+            (Some(a), Some(b)) => (a.min(b), a.max(b)),
+            _ => return None,
+        };
+        // Silhouette patch: half a finger wide each side, from just above the tip down.
+        let pw = ((p.finger_width_mm * 0.6 * self.px_per_mm).round() as isize).max(3);
+        let ph = ((p.finger_width_mm * 0.7 * self.px_per_mm).round() as isize).max(3);
+        let (cx, cy) = (i as isize, y.round() as isize);
+        let (rw, rh) = (roi.width as isize, roi.height as isize);
+        let y0 = (cy - 3).max(0);
+        let y1 = (cy + ph).min(rh - 1);
+        let x0 = cx - pw;
+        let x1 = cx + pw;
+        if x0 < 0 || x1 >= rw || y1 <= y0 {
+            return None;
+        }
+        let ssd = |d: isize| -> Option<f64> {
+            if x0 - d < 0 || x1 - d >= rw {
+                return None;
+            }
+            let mut s = 0.0;
+            for yy in y0..=y1 {
+                let rl = self.score_l.row(yy as usize);
+                let rr = self.score_r.row(yy as usize);
+                for xx in x0..=x1 {
+                    let a = f64::from(rl[xx as usize]);
+                    let b = f64::from(rr[(xx - d) as usize]);
+                    s += (a - b) * (a - b);
+                }
+            }
+            Some(s)
+        };
+        let (dl, dh) = (d_lo.floor() as isize, d_hi.ceil() as isize);
+        let mut costs: Vec<(isize, f64)> = Vec::with_capacity((dh - dl + 1).max(0) as usize);
+        for d in dl..=dh {
+            if let Some(c) = ssd(d) {
+                costs.push((d, c));
+            }
+        }
+        let (bi, &(bd, bc)) = costs
+            .iter()
+            .enumerate()
+            .min_by(|a, b| a.1.1.total_cmp(&b.1.1))?;
+        if bi == 0 || bi + 1 >= costs.len() {
+            return None;
+        }
+        let (cm, cp) = (costs[bi - 1].1, costs[bi + 1].1);
+        let den = cm - 2.0 * bc + cp;
+        let d = bd as f64
+            + if den > 1e-9 {
+                (cm - cp) / (2.0 * den)
+            } else {
+                0.0
+            };
+        let frontier = geometry.point(xf, yf, d)?;
+        // Radius from the silhouette width well below the tip (the finger's cylinder).
+        let r_guess = p.default_radius_mm;
+        let row = (y + 1.6 * r_guess * self.px_per_mm).round() as usize;
+        let radius = if row < roi.height {
+            let sr = self.score_l.row(row);
+            let half = SCORE_CAP as u8 / 2;
+            let (mut a, mut b) = (i, i);
+            while a > 0 && sr[a - 1] >= half {
+                a -= 1;
+            }
+            while b + 1 < sr.len() && sr[b + 1] >= half {
+                b += 1;
+            }
+            let w_mm = (b + 1 - a) as f64 * frontier.z / geometry.f;
+            if sr[i] >= half && w_mm > 8.0 && w_mm < 22.0 {
+                w_mm / 2.0
+            } else {
+                r_guess
+            }
+        } else {
+            r_guess
+        };
+        // The epipolar plane through the baseline (x axis) and the frontier point; its normal
+        // points up in the image.
+        let mut t = Tip {
+            left_px: [xf, yf],
+            disparity: d,
+            radius_mm: radius,
+            center: frontier,
+            frontier,
+            pos_mm: [0.0, 0.0],
+            height_mm: 0.0,
+        };
+        t.set_radius(radius, pose);
+        Some(t)
+    }
+}

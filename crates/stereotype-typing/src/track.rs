@@ -1,0 +1,313 @@
+//! Stage 4b: which finger is which — hand side and finger identity, tracked across frames.
+//!
+//! Each frame's tips (layout coordinates) are split into a left and a right group (at most
+//! five each, the left group at smaller `u`) and each group is assigned to its hand's five
+//! fingers by an exhaustive search (at most 6⁵ assignments per hand, including "not a finger").
+//! The cost of putting a tip on a finger is its distance to where that finger is predicted
+//! (constant velocity from its track, or, for a finger not seen for a while, its touch-typing
+//! home key), plus a penalty when two of the fingers 2–5 come out in the wrong left-to-right
+//! order. Fingers without a tip are simply unobserved this frame.
+
+use stereotype_layout::{Finger, Hand, Layout, home_code};
+
+use crate::TypingError;
+use crate::tips::Tip;
+
+/// Parameters of [`FingerTracker`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrackParams {
+    /// Largest distance from a tracked finger's prediction still assigned to it (mm).
+    pub gate_mm: f64,
+    /// Largest distance from a home key for a finger without a recent track (mm).
+    pub home_gate_mm: f64,
+    /// Frames after which a lost finger's track gives way to its home key.
+    pub max_age_frames: usize,
+    /// Cost of leaving a tip unassigned (mm-equivalent).
+    pub skip_cost_mm: f64,
+    /// Penalty for fingers 2–5 out of left-to-right order (mm-equivalent).
+    pub order_penalty_mm: f64,
+}
+
+impl Default for TrackParams {
+    fn default() -> Self {
+        Self {
+            gate_mm: 30.0,
+            home_gate_mm: 70.0,
+            max_age_frames: 30,
+            skip_cost_mm: 45.0,
+            order_penalty_mm: 25.0,
+        }
+    }
+}
+
+impl TrackParams {
+    /// Checks every range.
+    ///
+    /// # Errors
+    /// [`TypingError::InvalidParam`] naming the field.
+    pub fn validate(&self) -> Result<(), TypingError> {
+        for (name, v) in [
+            ("gate_mm", self.gate_mm),
+            ("home_gate_mm", self.home_gate_mm),
+            ("skip_cost_mm", self.skip_cost_mm),
+            ("order_penalty_mm", self.order_penalty_mm),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(TypingError::InvalidParam {
+                    name,
+                    got: v.to_string(),
+                    expected: "a finite value > 0 mm",
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+#[derive(Clone, Copy, Debug, Default)]
+struct Track {
+    pos: [f64; 2],
+    vel: [f64; 2],
+    last: Option<usize>,
+    radius: Option<f64>,
+}
+
+/// Assigns tips to fingers frame by frame.
+#[derive(Clone, Debug)]
+pub struct FingerTracker {
+    params: TrackParams,
+    tracks: [Track; 10],
+    home: [Option<[f64; 2]>; 10],
+}
+
+fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
+    (a[0] - b[0]).hypot(a[1] - b[1])
+}
+
+impl FingerTracker {
+    /// A tracker for `layout` (home keys from the touch-typing assignment).
+    ///
+    /// # Errors
+    /// Invalid parameters.
+    pub fn new(params: TrackParams, layout: &Layout) -> Result<Self, TypingError> {
+        params.validate()?;
+        let numpad = layout.is_numpad();
+        let mut home = [None; 10];
+        for (h, f) in home.iter_mut().zip(Finger::ALL) {
+            let code = home_code(f, numpad);
+            *h = layout.key(code).map(|k| {
+                let (u, v) = k.center();
+                if f.is_thumb() && code == "Space" {
+                    // Both thumbs share the space bar: each rests on its own half.
+                    let off = if f.hand == Hand::Left { -0.25 } else { 0.25 };
+                    [u + off * k.rect.w, v]
+                } else {
+                    [u, v]
+                }
+            });
+        }
+        Ok(Self {
+            params,
+            tracks: [Track::default(); 10],
+            home,
+        })
+    }
+
+    fn predict(&self, i: usize, frame: usize) -> Option<([f64; 2], f64)> {
+        let t = &self.tracks[i];
+        match t.last {
+            Some(last) if frame.saturating_sub(last) <= self.params.max_age_frames => {
+                let dt = (frame - last) as f64;
+                Some((
+                    [t.pos[0] + t.vel[0] * dt, t.pos[1] + t.vel[1] * dt],
+                    self.params.gate_mm + 4.0 * dt.min(8.0),
+                ))
+            }
+            _ => self.home[i].map(|h| (h, self.params.home_gate_mm)),
+        }
+    }
+
+    /// Best assignment of `group` (indices into `tips`) to the fingers of `hand`;
+    /// returns the cost and, per digit 1..=5, the tip index.
+    fn assign_hand(
+        &self,
+        tips: &[Tip],
+        group: &[usize],
+        hand: Hand,
+        frame: usize,
+    ) -> (f64, [Option<usize>; 5]) {
+        let base = if hand == Hand::Left { 0 } else { 5 };
+        let preds: Vec<Option<([f64; 2], f64)>> =
+            (0..5).map(|d| self.predict(base + d, frame)).collect();
+        let p = self.params;
+        let k = group.len();
+        let mut choice = vec![0usize; k]; // 0 = skip, 1..=5 = digit
+        let mut best = (f64::INFINITY, [None; 5]);
+        let total = 6usize.pow(k as u32);
+        for code in 0..total {
+            let mut c = code;
+            let mut used = [false; 6];
+            let mut ok = true;
+            for ch in choice.iter_mut() {
+                *ch = c % 6;
+                c /= 6;
+                if *ch > 0 {
+                    if used[*ch] {
+                        ok = false;
+                        break;
+                    }
+                    used[*ch] = true;
+                }
+            }
+            if !ok {
+                continue;
+            }
+            let mut cost = 0.0;
+            for (j, &ch) in choice.iter().enumerate() {
+                if ch == 0 {
+                    cost += p.skip_cost_mm;
+                    continue;
+                }
+                let pos = tips[group[j]].pos_mm;
+                match preds[ch - 1] {
+                    Some((q, gate)) => {
+                        let d = dist(pos, q);
+                        if d > gate {
+                            cost = f64::INFINITY;
+                            break;
+                        }
+                        cost += d;
+                    }
+                    None => cost += p.skip_cost_mm * 0.9,
+                }
+            }
+            if !cost.is_finite() {
+                continue;
+            }
+            // Fingers 2–5 run pinky-to-index left to right on the left hand, and the other way
+            // on the right hand.
+            for a in 0..k {
+                for b in 0..k {
+                    let (da, db) = (choice[a], choice[b]);
+                    if da < 2 || db < 2 || da >= db {
+                        continue;
+                    }
+                    let (ua, ub) = (tips[group[a]].pos_mm[0], tips[group[b]].pos_mm[0]);
+                    let wrong = if hand == Hand::Left { ua < ub } else { ua > ub };
+                    if wrong {
+                        cost += p.order_penalty_mm;
+                    }
+                }
+            }
+            if cost < best.0 {
+                let mut out = [None; 5];
+                for (j, &ch) in choice.iter().enumerate() {
+                    if ch > 0 {
+                        out[ch - 1] = Some(group[j]);
+                    }
+                }
+                best = (cost, out);
+            }
+        }
+        best
+    }
+
+    /// Assigns this frame's tips; returns, per finger (`Finger::ALL` order), the tip index.
+    pub fn update(&mut self, frame: usize, tips: &[Tip]) -> [Option<usize>; 10] {
+        let mut order: Vec<usize> = (0..tips.len()).collect();
+        order.sort_by(|&a, &b| tips[a].pos_mm[0].total_cmp(&tips[b].pos_mm[0]));
+        // At most six candidates per hand (one spurious) keeps the search at 6⁶ per hand.
+        order.truncate(12);
+        let n = order.len();
+        let mut best = (f64::INFINITY, [None; 10]);
+        for split in n.saturating_sub(6)..=n.min(6) {
+            let (l, r) = order.split_at(split);
+            let (cl, al) = self.assign_hand(tips, l, Hand::Left, frame);
+            let (cr, ar) = self.assign_hand(tips, r, Hand::Right, frame);
+            if cl + cr < best.0 {
+                let mut out = [None; 10];
+                out[..5].copy_from_slice(&al);
+                out[5..].copy_from_slice(&ar);
+                best = (cl + cr, out);
+            }
+        }
+        let out = best.1;
+        for (i, a) in out.iter().enumerate() {
+            if let Some(j) = *a {
+                let t = &mut self.tracks[i];
+                let pos = tips[j].pos_mm;
+                match t.last {
+                    Some(last) if frame > last && frame - last <= self.params.max_age_frames => {
+                        let dt = (frame - last) as f64;
+                        let v = [(pos[0] - t.pos[0]) / dt, (pos[1] - t.pos[1]) / dt];
+                        t.vel = [0.5 * t.vel[0] + 0.5 * v[0], 0.5 * t.vel[1] + 0.5 * v[1]];
+                    }
+                    _ => t.vel = [0.0, 0.0],
+                }
+                t.pos = pos;
+                t.last = Some(frame);
+                let r = tips[j].radius_mm;
+                t.radius = Some(t.radius.map_or(r, |old| 0.9 * old + 0.1 * r));
+            }
+        }
+        out
+    }
+
+    /// The smoothed fingertip radius of finger `i` (`Finger::ALL` order), once seen.
+    #[must_use]
+    pub fn radius(&self, i: usize) -> Option<f64> {
+        self.tracks.get(i).and_then(|t| t.radius)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! Identity assignment on constructed tips: ten tips on the home keys must get the ten
+    //! home fingers, and the identities must follow the tips when they all shift by 8 mm
+    //! (well inside the 30 mm gate).
+    use super::*;
+    use nalgebra::Point3;
+
+    fn tip(u: f64, v: f64) -> Tip {
+        Tip {
+            left_px: [0.0, 0.0],
+            disparity: 0.0,
+            radius_mm: 7.5,
+            center: Point3::origin(),
+            frontier: Point3::origin(),
+            pos_mm: [u, v],
+            height_mm: 10.0,
+        }
+    }
+
+    #[test]
+    fn home_row_tips_get_home_fingers_and_keep_them() {
+        let layout = Layout::builtin("ansi-104").unwrap();
+        let mut tr = FingerTracker::new(TrackParams::default(), &layout).unwrap();
+        let tips: Vec<Tip> = Finger::ALL
+            .iter()
+            .map(|&f| {
+                let h = tr.home[f.index()].unwrap();
+                tip(h[0], h[1])
+            })
+            .collect();
+        let a = tr.update(0, &tips);
+        for (i, x) in a.iter().enumerate() {
+            assert_eq!(*x, Some(i), "finger {:?}", Finger::ALL[i]);
+        }
+        let moved: Vec<Tip> = tips
+            .iter()
+            .rev()
+            .map(|t| tip(t.pos_mm[0] + 8.0, t.pos_mm[1] - 3.0))
+            .collect();
+        let b = tr.update(1, &moved);
+        for (i, x) in b.iter().enumerate() {
+            assert_eq!(*x, Some(9 - i));
+        }
+        // Only the right index finger is seen: it is still R2.
+        let one = [tip(moved[3].pos_mm[0] + 2.0, moved[3].pos_mm[1])];
+        let c = tr.update(2, &one);
+        assert_eq!(c[Finger::new(Hand::Right, 2).index()], Some(0));
+        assert_eq!(c.iter().filter(|x| x.is_some()).count(), 1);
+    }
+}
