@@ -144,7 +144,7 @@ impl Recognizer {
         } else {
             60.0
         };
-        let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+        let (mut y0, mut y1) = (f64::MAX, f64::MIN);
         for (u, v) in [
             (b.u - m, b.v - m),
             (b.u + b.w + m, b.v - m),
@@ -152,18 +152,15 @@ impl Recognizer {
             (b.u - m, b.v + b.h + m),
         ] {
             for h in [-10.0, top] {
-                if let Some((x, y, _)) = g.project(&pose.to_camera(u, v, h)) {
-                    x0 = x0.min(x);
-                    x1 = x1.max(x);
+                if let Some((_, y, _)) = g.project(&pose.to_camera(u, v, h)) {
                     y0 = y0.min(y);
                     y1 = y1.max(y);
                 }
             }
         }
-        let (w, h) = (g.size.width as f64, g.size.height as f64);
+        let h = g.size.height as f64;
         let y0 = (y0 - 4.0).clamp(0.0, h - 1.0) as usize;
         let y1 = (y1 + 4.0).clamp(1.0, h) as usize;
-        let _ = (x0, x1, w);
         // Full width: the right view needs columns left of the keyboard (disparity), and the
         // rows are what costs.
         self.rectifier

@@ -5,13 +5,14 @@
 //!    parallel to it and 6–45 mm away is the key tops of a mechanical keyboard; without one the
 //!    keyboard is flat (printed on paper) and lies in the desk plane.
 //! 2. **Position in the plane.** The rectified image is resampled onto the key-top plane (an
-//!    orthographic top view, 1 mm per pixel). The layout's key cells are matched against it: a
-//!    key's inside is brighter than the gaps between keys on every keyboard we know (dark caps
-//!    over a darker case, white printed keys with dark outlines), so the score of a placement is
-//!    `mean(inside samples) − mean(gap samples)`. An exhaustive search over rotation (±25°
-//!    about the camera's x direction) and translation at 4 mm, then refinement at 2 mm and 1 mm,
-//!    finds the placement. This is direct alignment to the layout's appearance rather than sparse
-//!    features, because keyboards are periodic and sparse descriptors are ambiguous on them.
+//!    orthographic top view, 1 mm per pixel; the gaps on a plane `gap_depth_mm` lower, where the
+//!    plate shows with parallax). A placement's score is the normalised cross-correlation of
+//!    those grey values with +1 inside every key cell and −1 on its border (a key's inside is
+//!    brighter than the gaps on every keyboard we know), times the fraction of samples seen;
+//!    chromatic pixels (skin, wood) are left out. An exhaustive search over rotation (±25°)
+//!    and translation at 4 mm, then refinement at 2 mm and 1 mm, finds the placement. This is
+//!    direct alignment to the layout's appearance rather than sparse features, because
+//!    keyboards are periodic and sparse descriptors are ambiguous on them.
 //! 3. Or the user gives the four corners of the layout's outline in the left image
 //!    ([`RegistrationParams::corners`]), and only the plane comes from depth.
 

@@ -2,9 +2,9 @@
 //! compares with the truth.
 //!
 //! Tolerances. The clip is the first 1.7 s of `quickstart` (seed 1): Shift+T, h, e, Space, q —
-//! six presses. On it the recogniser measured (2026-12-13) F1 = 1.0 and the text "The q"
-//! exactly; the assertions leave room for one missed or extra press (F1 ≥ 0.9 with six true
-//! presses means at most one error) and one wrong character (CER ≤ 0.2 of five). Registration is
+//! six presses. On the full 4 s quickstart clip the recogniser measured (2026-12-13) F1 0.966
+//! with one missed press in 15; the assertions allow one missed or extra press here (F1 ≥ 0.9
+//! with six true presses means at most one error) and one wrong character (CER ≤ 0.2 of five). Registration is
 //! checked against the true keyboard pose: the layout's corners within 4 mm (a fifth of a key,
 //! so every key lookup lands in the right key).
 
