@@ -146,3 +146,131 @@ fn broken_pipe_exits_quietly() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// `disparity` measures the row alignment first: a rectified textured pair (constant 8 px
+/// disparity) is matched, the same pair with the right view 4 px lower is refused with the
+/// measured offset and the way out, and `--no-row-check` matches it anyway. (The checker finds
+/// translations to 0.3 px, `stereotype-stereo` alignment tests; 4 px is four times its 1 px
+/// tolerance.)
+#[test]
+fn disparity_refuses_a_pair_whose_rows_do_not_match() {
+    let d = tempfile::tempdir().unwrap();
+    let (l, r, _) = stereotype_testkit::slanted_pair(320, 240, 8.0, 0.0, 5);
+    let shifted = Image::from_fn(320, 240, |x, y| *r.get(x, y.saturating_sub(4)).unwrap());
+    io::save(d.path().join("l.png"), &l.view()).unwrap();
+    io::save(d.path().join("r.png"), &r.view()).unwrap();
+    io::save(d.path().join("r4.png"), &shifted.view()).unwrap();
+    let ok = stereotype(
+        &[
+            "disparity",
+            "l.png",
+            "r.png",
+            "--algo",
+            "bm",
+            "--out",
+            "d.pfm",
+        ],
+        d.path(),
+    );
+    assert!(ok.status.success(), "{:?}", text(&ok));
+    let bad = stereotype(
+        &[
+            "disparity",
+            "l.png",
+            "r4.png",
+            "--algo",
+            "bm",
+            "--out",
+            "d4.pfm",
+        ],
+        d.path(),
+    );
+    let (_, err) = text(&bad);
+    assert!(!bad.status.success());
+    assert!(
+        err.contains("not a rectified pair")
+            && err.contains("--rig")
+            && err.contains("--no-row-check"),
+        "{err}"
+    );
+    assert!(!d.path().join("d4.pfm").exists());
+    let forced = stereotype(
+        &[
+            "disparity",
+            "l.png",
+            "r4.png",
+            "--algo",
+            "bm",
+            "--out",
+            "d4.pfm",
+            "--no-row-check",
+        ],
+        d.path(),
+    );
+    assert!(forced.status.success(), "{:?}", text(&forced));
+}
+
+/// `simulate` writes a rig calibrated from 20 chessboard pairs rendered through the true rig
+/// (the true one stays in truth.json; `--true-rig` writes it instead). Tolerances: the
+/// calibration's own standard deviations on this capture are ≈ 0.014 mm for the baseline and
+/// well under 0.1 % for the focal length (`calibrate stereo` report), so 0.1 mm and 0.3 % leave
+/// a wide margin while still catching a rig calibrated from the wrong views or a unit slip.
+#[test]
+fn simulate_writes_a_calibrated_rig() {
+    let d = tempfile::tempdir().unwrap();
+    let o = stereotype(
+        &[
+            "simulate",
+            "--scenario",
+            "quickstart",
+            "--seconds",
+            "0.05",
+            "--out",
+            "rec",
+        ],
+        d.path(),
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert!(
+        text(&o)
+            .0
+            .contains("calibrated from 20 rendered chessboard pairs")
+    );
+    let rig = stereotype_calib::read_rig(d.path().join("rec/rig.yaml")).unwrap();
+    let t: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.path().join("rec/truth.json")).unwrap())
+            .unwrap();
+    let fx = t["rig"]["left"]["fx"].as_f64().unwrap();
+    let baseline = t["rig"]["baseline_mm"].as_f64().unwrap();
+    assert!(
+        (rig.right_from_left.translation.norm() - baseline).abs() < 0.1,
+        "{:?} vs {baseline}",
+        rig.right_from_left.translation
+    );
+    assert!(
+        (rig.left.fx / fx - 1.0).abs() < 3e-3,
+        "{} vs {fx}",
+        rig.left.fx
+    );
+    assert_ne!(
+        rig.left.fx, fx,
+        "rig.yaml holds the true focal length: not calibrated"
+    );
+
+    let o = stereotype(
+        &[
+            "simulate",
+            "--scenario",
+            "quickstart",
+            "--seconds",
+            "0.05",
+            "--out",
+            "true",
+            "--true-rig",
+        ],
+        d.path(),
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    let rig = stereotype_calib::read_rig(d.path().join("true/rig.yaml")).unwrap();
+    assert!((rig.left.fx - fx).abs() < 1e-9, "{} vs {fx}", rig.left.fx);
+}

@@ -129,3 +129,86 @@ fn match_graf_homography_near_ground_truth() {
     eprintln!("worst corner error vs H1to3p: {worst:.2} px");
     assert!(worst <= 8.0, "worst corner {worst}");
 }
+
+/// find-object with `--camera` / `--size-mm` reports `cam_from_template` by PnP on the
+/// inliers. The box has no published pose, so the checks are the geometric consequences a
+/// wrong pose cannot meet: (1) the reprojection RMS over the inliers is within the 5 px RANSAC
+/// threshold they were selected with; (2) the pose reprojects the template's corners onto the
+/// homography's outline within 10 px: both fit the same inliers, but the outline is only
+/// known to 5 px (the bar against OpenCV above) and the pose is a 6-parameter fit through a
+/// guessed K (f = 500 px for this 512 × 384 scene, not calibrated), so the two models differ
+/// most where both extrapolate, at the corners (measured 0.8–5.3 px); (3)
+/// doubling the physical size doubles the translation and leaves the rotation unchanged (a
+/// similarity of the world points; 1e-6 relative covers LM's stopping tolerance).
+#[test]
+fn find_object_reports_pnp_pose_with_camera() {
+    let Some(d) = data() else { return };
+    let tmp = tempfile::tempdir().expect("tmp");
+    let cam = tmp.path().join("cam.yaml");
+    std::fs::write(
+        &cam,
+        "%YAML:1.0\n---\nimage_width: 512\nimage_height: 384\n\
+         camera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   \
+         data: [ 500., 0., 255.5, 0., 500., 191.5, 0., 0., 1. ]\n\
+         distortion_coefficients: !!opencv-matrix\n   rows: 1\n   cols: 5\n   dt: d\n   \
+         data: [ 0., 0., 0., 0., 0. ]\n",
+    )
+    .expect("write camera");
+    let p = |n: &str| d.join(n).to_string_lossy().into_owned();
+    let mut reports = Vec::new();
+    for size in ["162x111.5", "324x223"] {
+        let json = tmp.path().join(format!("{size}.json"));
+        let o = run(&[
+            "find-object",
+            "--template",
+            &p("box.png"),
+            "--scene",
+            &p("box_in_scene.png"),
+            "--out",
+            tmp.path()
+                .join(format!("{size}.png"))
+                .to_str()
+                .expect("path"),
+            "--camera",
+            cam.to_str().expect("path"),
+            "--size-mm",
+            size,
+            "--json",
+            json.to_str().expect("path"),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let r: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("parse");
+        reports.push(r);
+    }
+    let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
+    let vec3 = |v: &serde_json::Value| nalgebra::Vector3::new(f(&v[0]), f(&v[1]), f(&v[2]));
+    let (a, b) = (&reports[0], &reports[1]);
+    let pa = &a["cam_from_template"];
+    let rms = f(&pa["rms_px"]);
+    eprintln!("PnP RMS {rms:.2} px over {} points", pa["points"]);
+    assert!(rms <= 5.0, "{pa}");
+    let rvec = vec3(&pa["rvec"]);
+    let t = vec3(&pa["t_mm"]);
+    assert!(t.z > 0.0, "{pa}");
+    let rot = nalgebra::Rotation3::new(rvec);
+    // box.png is 324 × 223 px, here 162 × 111.5 mm: 0.5 mm per pixel.
+    let (w, h) = (323.0, 222.0);
+    for (i, (u, v)) in [(0.0, 0.0), (w, 0.0), (w, h), (0.0, h)]
+        .into_iter()
+        .enumerate()
+    {
+        let q = rot * nalgebra::Vector3::new((u + 0.5) * 0.5, (v + 0.5) * 0.5, 0.0) + t;
+        let (x, y) = (500.0 * q.x / q.z + 255.5, 500.0 * q.y / q.z + 191.5);
+        let c = &a["corners"][i];
+        let e = (x - f(&c[0])).hypot(y - f(&c[1]));
+        eprintln!("corner {i}: pose vs homography {e:.2} px");
+        assert!(e <= 10.0, "corner {i}: {e}");
+    }
+    let pb = &b["cam_from_template"];
+    assert!(
+        (vec3(&pb["t_mm"]) - 2.0 * t).norm() <= 1e-6 * t.norm(),
+        "{pa} {pb}"
+    );
+    assert!((vec3(&pb["rvec"]) - rvec).norm() <= 1e-6, "{pa} {pb}");
+}

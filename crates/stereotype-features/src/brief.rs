@@ -85,18 +85,66 @@ pub(crate) fn describe_at(
     cy: usize,
     angle_rad: f32,
 ) -> Descriptor {
+    // Copy the (2·16 + 1)² neighbourhood once, then index it flat: a rotated pattern point
+    // stays within radius 15 (rotation keeps the norm, rounding cannot pass 15).
+    const R: usize = PATCH_RADIUS;
+    const P: usize = 2 * R + 1;
     let (s, c) = angle_rad.sin_cos();
-    let sample = |x: f32, y: f32| -> u8 {
-        let dx = (x * c - y * s).round() as isize;
-        let dy = (x * s + y * c).round() as isize;
+    let mut patch = [0u8; P * P];
+    for (j, dst) in patch.chunks_exact_mut(P).enumerate() {
+        let row = smooth.row(cy + j - R);
+        dst.copy_from_slice(&row[cx - R..=cx + R]);
+    }
+    // Direct sampling, for a caller's pattern wider than the default.
+    let direct = |x: f32, y: f32| -> u8 {
+        let dx = round_half_away(x * c - y * s);
+        let dy = round_half_away(x * s + y * c);
         smooth.row((cy as isize + dy) as usize)[(cx as isize + dx) as usize]
     };
     let mut d = [0u64; 4];
-    for (i, p) in pattern.pairs.iter().enumerate() {
-        let bit = sample(p[0], p[1]) < sample(p[2], p[3]);
-        d[i >> 6] |= u64::from(bit) << (i & 63);
+    // 32 tests at a time: first the patch indices of both points (a branch-free loop), then
+    // the comparisons.
+    for (ci, chunk) in pattern.pairs.chunks(32).enumerate() {
+        let mut ia = [0u32; 32];
+        let mut ib = [0u32; 32];
+        let mut inside = true;
+        for (j, p) in chunk.iter().enumerate() {
+            let r = R as isize;
+            let ax = round_half_away(p[0] * c - p[1] * s) + r;
+            let ay = round_half_away(p[0] * s + p[1] * c) + r;
+            let bx = round_half_away(p[2] * c - p[3] * s) + r;
+            let by = round_half_away(p[2] * s + p[3] * c) + r;
+            inside &=
+                (ax as usize) < P && (ay as usize) < P && (bx as usize) < P && (by as usize) < P;
+            ia[j] = (ay * P as isize + ax) as u32;
+            ib[j] = (by * P as isize + bx) as u32;
+        }
+        for (j, p) in chunk.iter().enumerate() {
+            let i = ci * 32 + j;
+            let bit = if inside {
+                patch[ia[j] as usize] < patch[ib[j] as usize]
+            } else {
+                direct(p[0], p[1]) < direct(p[2], p[3])
+            };
+            d[i >> 6] |= u64::from(bit) << (i & 63);
+        }
     }
     d
+}
+
+/// Half-width of the neighbourhood [`describe_at`] copies (`PATTERN_RADIUS + 1`).
+const PATCH_RADIUS: usize = 16;
+
+/// `v.round() as isize` (half away from zero) without the libm call `f32::round` becomes on
+/// x86-64 without SSE4.1: truncate, then step by one when the exact remainder `v − trunc(v)`
+/// reaches ±½. Exact for |v| < 2³¹ (the remainder of an f32 and its truncation is
+/// representable); pattern coordinates are within ±16.
+#[inline]
+pub(crate) fn round_half_away(v: f32) -> isize {
+    let t = v as i32;
+    let f = v - t as f32;
+    // Branch free: the comparisons are unpredictable for steered patterns.
+    (t + i32::from(f >= 0.5) - i32::from(f <= -0.5)) as isize
 }
 
 /// Whether `(x, y)` is far enough from the border of a `w × h` image to be described.
@@ -155,6 +203,51 @@ mod tests {
             .sum::<f32>()
             / 256.0;
         assert!((40.0..90.0).contains(&ms), "{ms}");
+    }
+
+    /// [`round_half_away`] equals `f32::round` on every f32 in ±20 at a 2⁻¹⁰ grid and on the
+    /// neighbours of each half-integer (where a naive `floor(v + 0.5)` fails).
+    #[test]
+    fn fast_round_is_exact() {
+        let mut vals = Vec::new();
+        for i in -20 * 1024..=20 * 1024 {
+            vals.push(i as f32 / 1024.0);
+        }
+        for h in -40..=40 {
+            let v = h as f32 * 0.5;
+            vals.extend([v, v.next_up(), v.next_down()]);
+        }
+        vals.extend([0.499_999_97f32, -0.499_999_97]);
+        for v in vals {
+            assert_eq!(round_half_away(v), v.round() as isize, "{v}");
+        }
+    }
+
+    /// The patch-indexed [`describe_at`] equals direct sampling of the image (the definition)
+    /// at many angles, including the exact half-integer cases of 30° multiples.
+    #[test]
+    fn describe_at_equals_direct_sampling() {
+        let img = stereotype_testkit::textured_gray(60, 60, 9);
+        let p = Pattern::gaussian();
+        for k in 0..720 {
+            let angle = (k as f32) * std::f32::consts::PI / 360.0;
+            let (s, c) = angle.sin_cos();
+            let sample = |x: f32, y: f32| -> u8 {
+                let dx = (x * c - y * s).round() as isize;
+                let dy = (x * s + y * c).round() as isize;
+                img.row((30 + dy) as usize)[(29 + dx) as usize]
+            };
+            let mut want = [0u64; 4];
+            for (i, q) in p.pairs.iter().enumerate() {
+                let bit = sample(q[0], q[1]) < sample(q[2], q[3]);
+                want[i >> 6] |= u64::from(bit) << (i & 63);
+            }
+            assert_eq!(
+                describe_at(&img.view(), &p, 29, 30, angle),
+                want,
+                "angle {angle}"
+            );
+        }
     }
 
     /// Rotating the image by 90° and the pattern by 90° gives the same descriptor.

@@ -26,8 +26,16 @@ pub fn retain_best(kps: &mut Vec<KeyPoint>, n: usize) {
         return;
     }
     let mut idx: Vec<usize> = (0..kps.len()).collect();
-    idx.sort_by(|&a, &b| kps[b].response.total_cmp(&kps[a].response).then(a.cmp(&b)));
+    // (response descending, index ascending) is a total order with distinct keys, so a
+    // selection followed by sorting only the kept part gives the full sort's first `n`.
+    let order = |a: &usize, b: &usize| kps[*b].response.total_cmp(&kps[*a].response).then(a.cmp(b));
+    if n == 0 {
+        kps.clear();
+        return;
+    }
+    idx.select_nth_unstable_by(n - 1, order);
     idx.truncate(n);
+    idx.sort_unstable_by(order);
     let out: Vec<KeyPoint> = idx.iter().map(|&i| kps[i]).collect();
     *kps = out;
 }

@@ -111,6 +111,8 @@ pub struct Orb {
     pattern: Pattern,
     /// Half-widths of the orientation disc per row offset 0..=15.
     umax: [i32; 16],
+    /// One FAST detector per pyramid level (their score buffers are reused call after call).
+    fast: Vec<FastDetector>,
 }
 
 /// Half patch size (OpenCV `patchSize / 2` with patchSize 31).
@@ -128,10 +130,19 @@ impl Orb {
             let r2 = f64::from(HALF_PATCH * HALF_PATCH) - (v * v) as f64;
             *u = r2.sqrt().round() as i32;
         }
+        let fast = (0..params.n_levels)
+            .map(|_| {
+                FastDetector::new(FastParams {
+                    threshold: params.fast_threshold,
+                    nonmax: true,
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
         Ok(Self {
             params,
             pattern: Pattern::gaussian(),
             umax,
+            fast,
         })
     }
 
@@ -171,12 +182,15 @@ impl Orb {
             levels.push(lvl);
             scales.push((w0 as f32 / w as f32, h0 as f32 / h as f32));
         }
+        let mut fast = std::mem::take(&mut self.fast);
         let this = &*self;
         let per_level: Vec<(Vec<KeyPoint>, Vec<Descriptor>)> = levels
             .par_iter()
+            .zip(fast.par_iter_mut())
             .enumerate()
-            .map(|(l, lvl)| this.level_features(&lvl.view(), l, scales[l], quotas[l]))
+            .map(|(l, (lvl, det))| this.level_features(&lvl.view(), l, scales[l], quotas[l], det))
             .collect();
+        self.fast = fast;
         let mut kps = Vec::new();
         let mut desc = Vec::new();
         for (k, d) in per_level {
@@ -192,22 +206,36 @@ impl Orb {
         level: usize,
         (sx, sy): (f32, f32),
         quota: usize,
+        fast: &mut FastDetector,
     ) -> (Vec<KeyPoint>, Vec<Descriptor>) {
         let p = self.params;
         if quota == 0 {
             return (Vec::new(), Vec::new());
         }
-        let Ok(mut fast) = FastDetector::new(FastParams {
-            threshold: p.fast_threshold,
-            nonmax: true,
-        }) else {
-            return (Vec::new(), Vec::new());
-        };
         let (w, h) = (lvl.width(), lvl.height());
         let e = p.edge_threshold as f32;
+        // FAST only where a kept point or one of its NMS neighbours can be: 4 px into the
+        // border band (3 for the circle, 1 for the neighbour), so the scores, the suppression
+        // and the row-major order of every point at distance >= edge_threshold are those of
+        // the whole level. Levels are larger than 2·edge_threshold (see the pyramid).
+        let m = p.edge_threshold.saturating_sub(4);
+        let roi = stereotype_core::Rect {
+            x: m,
+            y: m,
+            width: w - 2 * m,
+            height: h - 2 * m,
+        };
+        let Ok(inner) = lvl.sub(roi) else {
+            return (Vec::new(), Vec::new());
+        };
         let mut kps: Vec<KeyPoint> = fast
-            .detect(lvl)
+            .detect(&inner)
             .into_iter()
+            .map(|mut k| {
+                k.x += m as f32;
+                k.y += m as f32;
+                k
+            })
             .filter(|k| k.x >= e && k.y >= e && k.x < w as f32 - e && k.y < h as f32 - e)
             .collect();
         crate::retain_best(&mut kps, 2 * quota);
@@ -262,17 +290,21 @@ impl Orb {
 
     /// Intensity-centroid orientation `atan2(m01, m10)` over the disc of radius 15 (radians).
     fn ic_angle(&self, img: &ImageView<'_, u8>, x: usize, y: usize) -> f32 {
-        let (mut m01, mut m10) = (0i64, 0i64);
+        // i32 sums are exact: |m10|, |m01| ≤ 15 · 255 · 709 (disc pixels) < 2³¹, and the
+        // per-row loops over contiguous slices vectorise.
+        let (mut m01, mut m10) = (0i32, 0i32);
         for v in -HALF_PATCH..=HALF_PATCH {
             let row = img.row((y as i32 + v) as usize);
             let u = self.umax[v.unsigned_abs() as usize];
-            let mut sum_row = 0i64;
-            for du in -u..=u {
-                let val = i64::from(row[(x as i32 + du) as usize]);
-                m10 += i64::from(du) * val;
+            let seg = &row[(x as i32 - u) as usize..=(x as i32 + u) as usize];
+            let (mut sum_row, mut m10_row) = (0i32, 0i32);
+            for (j, &val) in seg.iter().enumerate() {
+                let val = i32::from(val);
+                m10_row += (j as i32 - u) * val;
                 sum_row += val;
             }
-            m01 += i64::from(v) * sum_row;
+            m10 += m10_row;
+            m01 += v * sum_row;
         }
         (m01 as f32).atan2(m10 as f32)
     }

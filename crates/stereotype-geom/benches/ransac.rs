@@ -116,6 +116,21 @@ fn pnp_scene() -> (Vec<Point3<f64>>, Vec<Point2<f64>>) {
 fn bench(c: &mut Criterion) {
     let (hs, hd) = homography_scene();
     let hp = RobustHomographyParams::default();
+    if let Ok(r) = find_homography_robust(&hs, &hd, &hp, stereotype_testkit::rng(1)) {
+        let truth = Matrix3::new(0.9, -0.2, 30.0, 0.15, 1.1, -12.0, 2e-4, -1e-4, 1.0);
+        let err = [(0.0, 0.0), (640.0, 0.0), (640.0, 480.0), (0.0, 480.0)]
+            .iter()
+            .filter_map(|&(x, y)| {
+                let p = Point2::new(x, y);
+                Some((transfer(&r.h, &p)? - transfer(&truth, &p)?).norm())
+            })
+            .fold(0.0f64, f64::max);
+        eprintln!(
+            "homography: max corner error {err:.3} px, {} inliers, {} iterations",
+            r.inliers.len(),
+            r.iterations
+        );
+    }
     c.bench_function("homography_ransac_2000_50pct", |b| {
         let mut seed = 0;
         b.iter(|| {

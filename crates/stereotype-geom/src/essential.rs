@@ -642,6 +642,9 @@ impl Model<Correspondence> for EssentialModel {
     fn residual(&self, d: &Correspondence) -> f64 {
         sampson_distance(&self.0, &d.0, &d.1)
     }
+    fn residual_sq(&self, d: &Correspondence) -> f64 {
+        crate::fundamental::sampson_distance_sq(&self.0, &d.0, &d.1)
+    }
 }
 
 /// Five-point minimal solver; refit: Levenberg–Marquardt on the Sampson error over `(R, t)`

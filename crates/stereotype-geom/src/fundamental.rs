@@ -267,6 +267,12 @@ pub fn seven_point(
 /// Sampson distance (≈ pixels) of a correspondence under `f`; `INFINITY` when undefined.
 #[must_use]
 pub fn sampson_distance(f: &Matrix3<f64>, src: &Point2<f64>, dst: &Point2<f64>) -> f64 {
+    sampson_distance_sq(f, src, dst).sqrt()
+}
+
+/// The square of [`sampson_distance`] (no square root: what consensus scoring needs).
+#[must_use]
+pub fn sampson_distance_sq(f: &Matrix3<f64>, src: &Point2<f64>, dst: &Point2<f64>) -> f64 {
     let x = Vector3::new(src.x, src.y, 1.0);
     let xp = Vector3::new(dst.x, dst.y, 1.0);
     let fx = f * x;
@@ -276,8 +282,8 @@ pub fn sampson_distance(f: &Matrix3<f64>, src: &Point2<f64>, dst: &Point2<f64>) 
     if den.is_nan() || den <= 0.0 {
         return f64::INFINITY;
     }
-    let r = (e * e / den).sqrt();
-    if r.is_nan() { f64::INFINITY } else { r }
+    let r2 = e * e / den;
+    if r2.is_nan() { f64::INFINITY } else { r2 }
 }
 
 /// `F` as a consensus model (residual: Sampson distance).
@@ -287,6 +293,9 @@ pub struct FundamentalModel(pub Matrix3<f64>);
 impl Model<Correspondence> for FundamentalModel {
     fn residual(&self, d: &Correspondence) -> f64 {
         sampson_distance(&self.0, &d.0, &d.1)
+    }
+    fn residual_sq(&self, d: &Correspondence) -> f64 {
+        sampson_distance_sq(&self.0, &d.0, &d.1)
     }
 }
 

@@ -21,6 +21,7 @@ pub mod error;
 pub mod essential;
 pub mod fundamental;
 pub mod homography;
+mod homography_fast;
 pub mod lm;
 pub mod plane;
 pub mod pnp;

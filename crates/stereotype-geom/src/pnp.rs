@@ -619,20 +619,53 @@ impl LmProblem for PnpProblem<'_> {
         jtj: &mut DMatrix<f64>,
         jtr: &mut DVector<f64>,
     ) -> f64 {
-        // Accumulated per point: no 2n × 6 Jacobian is formed.
+        // Accumulated per point: no 2n × 6 Jacobian is formed. Each Jacobian row is
+        // `[e·J_l, d]` with `d` the row of `K₂ₓ₂·∂(xn, yn)/∂q` and `e = d·(−[Rp]×) = Rp × d`,
+        // so the sums run over the local rows `[e, d]` (upper triangle only) and `J_l` is
+        // applied once at the end: `JᵀJ = Tᵀ·(Σ [e d]ᵀ[e d])·T`, `T = diag(J_l, I)`.
         let (rot, t, jl) = Self::unpack(x);
-        let mut a = SMatrix::<f64, 6, 6>::zeros();
-        let mut g = SMatrix::<f64, 6, 1>::zeros();
-        let mut j = SMatrix::<f64, 2, 6>::zeros();
+        let k = &self.k;
+        let (fx, sk, cx, fy, cy) = (k[(0, 0)], k[(0, 1)], k[(0, 2)], k[(1, 1)], k[(1, 2)]);
+        let mut a = [[0.0f64; 6]; 6];
+        let mut g = [0.0f64; 6];
         let mut cost = 0.0;
-        for i in 0..self.world.len() {
-            let (r0, r1) = self.point(&rot, &t, &jl, i, Some(&mut j));
-            a += j.transpose() * j;
-            g += j.transpose() * nalgebra::Vector2::new(r0, r1);
+        let add = |row: [f64; 6], r: f64, a: &mut [[f64; 6]; 6], g: &mut [f64; 6]| {
+            for i in 0..6 {
+                g[i] += row[i] * r;
+                for j in i..6 {
+                    a[i][j] += row[i] * row[j];
+                }
+            }
+        };
+        for (p, m) in self.world.iter().zip(self.image) {
+            let rp = rot * p.coords;
+            let q = rp + t;
+            let z = q.z.max(MIN_DEPTH);
+            let iz = 1.0 / z;
+            let (xn, yn) = (q.x * iz, q.y * iz);
+            let r0 = fx * xn + sk * yn + cx - m.x;
+            let r1 = fy * yn + cy - m.y;
             cost += r0 * r0 + r1 * r1;
+            let d0 = Vector3::new(fx * iz, sk * iz, -(fx * xn + sk * yn) * iz);
+            let d1 = Vector3::new(0.0, fy * iz, -fy * yn * iz);
+            let e0 = rp.cross(&d0);
+            let e1 = rp.cross(&d1);
+            add([e0.x, e0.y, e0.z, d0.x, d0.y, d0.z], r0, &mut a, &mut g);
+            add([e1.x, e1.y, e1.z, d1.x, d1.y, d1.z], r1, &mut a, &mut g);
         }
-        *jtj = DMatrix::from_column_slice(6, 6, a.as_slice());
-        *jtr = DVector::from_column_slice(g.as_slice());
+        let mut l = SMatrix::<f64, 6, 6>::zeros();
+        for i in 0..6 {
+            for j in i..6 {
+                l[(i, j)] = a[i][j];
+                l[(j, i)] = a[i][j];
+            }
+        }
+        let mut tm = SMatrix::<f64, 6, 6>::identity();
+        tm.fixed_view_mut::<3, 3>(0, 0).copy_from(&jl);
+        let full = tm.transpose() * l * tm;
+        let gv = tm.transpose() * SMatrix::<f64, 6, 1>::from_column_slice(&g);
+        *jtj = DMatrix::from_column_slice(6, 6, full.as_slice());
+        *jtr = DVector::from_column_slice(gv.as_slice());
         cost
     }
     fn cost(&self, x: &DVector<f64>) -> f64 {
@@ -777,6 +810,19 @@ pub struct PnpModel {
 impl Model<PnpCorrespondence> for PnpModel {
     fn residual(&self, d: &PnpCorrespondence) -> f64 {
         reprojection_error(&self.cam_from_world, &self.k, &d.0, &d.1)
+    }
+    fn residual_sq(&self, d: &PnpCorrespondence) -> f64 {
+        let q = self.cam_from_world.transform(&d.0.coords);
+        if !(q.z > 0.0) {
+            return f64::INFINITY;
+        }
+        let iz = 1.0 / q.z;
+        let (xn, yn) = (q.x * iz, q.y * iz);
+        let k = &self.k;
+        let u = k[(0, 0)] * xn + k[(0, 1)] * yn + k[(0, 2)] - d.1.x;
+        let v = k[(1, 1)] * yn + k[(1, 2)] - d.1.y;
+        let e2 = u * u + v * v;
+        if e2.is_nan() { f64::INFINITY } else { e2 }
     }
 }
 

@@ -23,6 +23,14 @@ pub trait Model<D> {
     /// correspondences); `f64::INFINITY` when it cannot be evaluated (a point mapped to
     /// infinity). Never NaN.
     fn residual(&self, datum: &D) -> f64;
+
+    /// The squared residual, `f64::INFINITY` where [`Model::residual`] is infinite; never NaN.
+    /// [`Consensus`] scores with it, so a model whose residual is a Euclidean norm should
+    /// override it to skip the square root (the default squares [`Model::residual`]).
+    fn residual_sq(&self, datum: &D) -> f64 {
+        let r = self.residual(datum);
+        r * r
+    }
 }
 
 /// A minimal (and optionally non-minimal) solver.
@@ -219,34 +227,60 @@ impl<R: Rng> Consensus<R> {
     }
 
     fn score<D, M: Model<D>>(&self, m: &M, data: &[D]) -> (f64, usize) {
+        self.score_bounded(m, data, f64::INFINITY)
+            .unwrap_or((f64::INFINITY, 0))
+    }
+
+    /// Scores `m`; `None` as soon as the cost exceeds `bound` (both scores only grow point by
+    /// point, so such a model cannot beat one of cost `bound`: skipping the rest changes no
+    /// result).
+    fn score_bounded<D, M: Model<D>>(&self, m: &M, data: &[D], bound: f64) -> Option<(f64, usize)> {
         let t = self.params.threshold;
         let t2 = t * t;
-        let mut cost = 0.0;
         let mut n = 0usize;
-        for d in data {
-            let r = m.residual(d);
-            let r2 = if r.is_finite() { r * r } else { f64::INFINITY };
-            if r2 <= t2 {
-                n += 1;
-                cost += r2;
-            } else {
-                cost += t2;
-            }
-        }
         match self.params.scoring {
-            Scoring::Msac => (cost, n),
-            Scoring::InlierCount => ((data.len() - n) as f64, n),
+            Scoring::Msac => {
+                let mut cost = 0.0;
+                for chunk in data.chunks(64) {
+                    for d in chunk {
+                        let r2 = m.residual_sq(d);
+                        if r2 <= t2 {
+                            n += 1;
+                            cost += r2;
+                        } else {
+                            cost += t2;
+                        }
+                    }
+                    if cost > bound {
+                        return None;
+                    }
+                }
+                Some((cost, n))
+            }
+            Scoring::InlierCount => {
+                let mut out = 0usize;
+                for chunk in data.chunks(64) {
+                    for d in chunk {
+                        if m.residual_sq(d) <= t2 {
+                            n += 1;
+                        } else {
+                            out += 1;
+                        }
+                    }
+                    if out as f64 > bound {
+                        return None;
+                    }
+                }
+                Some((out as f64, n))
+            }
         }
     }
 
     fn inliers_of<D, M: Model<D>>(&self, m: &M, data: &[D]) -> Vec<usize> {
-        let t = self.params.threshold;
+        let t2 = self.params.threshold * self.params.threshold;
         data.iter()
             .enumerate()
-            .filter(|(_, d)| {
-                let r = m.residual(d);
-                r.is_finite() && r <= t
-            })
+            .filter(|(_, d)| m.residual_sq(d) <= t2)
             .map(|(i, _)| i)
             .collect()
     }
@@ -332,7 +366,10 @@ impl<R: Rng> Consensus<R> {
             models.clear();
             est.estimate(&sample, &mut models);
             for m in models.drain(..) {
-                let (c, k) = self.score(&m, data);
+                let bound = best.as_ref().map_or(f64::INFINITY, |b| b.1);
+                let Some((c, k)) = self.score_bounded(&m, data, bound) else {
+                    continue;
+                };
                 let better = best.as_ref().is_none_or(|b| c < b.1);
                 if better && k >= s {
                     let mut cand = (m, c, k);

@@ -11,8 +11,8 @@ use nalgebra::{Matrix3, Point2};
 use rand::Rng;
 
 use crate::GeomError;
-use crate::homography::{dlt, refine, transfer};
-use crate::lm::LmParams;
+use crate::homography::{dlt, transfer};
+use crate::homography_fast;
 use crate::ransac::{Consensus, Estimator, Model, RansacParams};
 
 /// A correspondence `src → dst`.
@@ -34,6 +34,20 @@ impl Model<Correspondence> for HomographyModel {
         let v = (h[(1, 0)] * x + h[(1, 1)] * y + h[(1, 2)]) / w - d.1.y;
         let r = u.hypot(v);
         if r.is_nan() { f64::INFINITY } else { r }
+    }
+
+    fn residual_sq(&self, d: &Correspondence) -> f64 {
+        let h = &self.0;
+        let (x, y) = (d.0.x, d.0.y);
+        let w = h[(2, 0)] * x + h[(2, 1)] * y + h[(2, 2)];
+        if w.abs() < 1e-12 {
+            return f64::INFINITY;
+        }
+        let iw = 1.0 / w;
+        let u = (h[(0, 0)] * x + h[(0, 1)] * y + h[(0, 2)]) * iw - d.1.x;
+        let v = (h[(1, 0)] * x + h[(1, 1)] * y + h[(1, 2)]) * iw - d.1.y;
+        let r2 = u * u + v * v;
+        if r2.is_nan() { f64::INFINITY } else { r2 }
     }
 }
 
@@ -61,23 +75,28 @@ impl Estimator<Correspondence> for HomographyEstimator {
                 return;
             }
         }
-        let src: Vec<Point2<f64>> = s.iter().map(|c| c.0).collect();
-        let dst: Vec<Point2<f64>> = s.iter().map(|c| c.1).collect();
-        if let Ok(h) = dlt(&src, &dst) {
+        if let Some(h) = homography_fast::solve4(s) {
             out.push(HomographyModel(h));
         }
     }
-    fn refit(&self, inliers: &[Correspondence], _: &HomographyModel) -> Option<HomographyModel> {
+    fn refit(
+        &self,
+        inliers: &[Correspondence],
+        current: &HomographyModel,
+    ) -> Option<HomographyModel> {
+        // A few Levenberg–Marquardt steps on the geometric transfer error from the current
+        // model (it is within the threshold of every inlier, so close to the optimum); the
+        // normalised DLT only when that start fails. The algebraic fit alone is biased and
+        // lets local optimisation drift.
+        let mut scratch = Vec::with_capacity(inliers.len());
+        if let Some(h) = homography_fast::refine_lm(&current.0, inliers, 5, &mut scratch) {
+            return Some(HomographyModel(h));
+        }
         let src: Vec<Point2<f64>> = inliers.iter().map(|c| c.0).collect();
         let dst: Vec<Point2<f64>> = inliers.iter().map(|c| c.1).collect();
-        // Algebraic DLT, then a few Levenberg–Marquardt steps on the geometric transfer
-        // error: the algebraic fit alone is biased and lets local optimisation drift.
         let h = dlt(&src, &dst).ok()?;
-        let lm = LmParams {
-            max_iterations: 5,
-            ..LmParams::default()
-        };
-        Some(HomographyModel(refine(&h, &src, &dst, &lm).unwrap_or(h)))
+        let r = homography_fast::refine_lm(&h, inliers, 5, &mut scratch).unwrap_or(h);
+        Some(HomographyModel(r))
     }
 }
 
@@ -151,13 +170,15 @@ pub fn find_homography_robust<R: Rng>(
     let mut h = r.model.0;
     let mut inliers = r.inliers;
     if params.refine && inliers.len() > 4 {
-        let s: Vec<_> = inliers.iter().map(|&i| src[i]).collect();
-        let d: Vec<_> = inliers.iter().map(|&i| dst[i]).collect();
-        if let Ok(hr) = refine(&h, &s, &d, &LmParams::default()) {
+        let sub: Vec<Correspondence> = inliers.iter().map(|&i| data[i]).collect();
+        let mut scratch = Vec::with_capacity(sub.len());
+        // OpenCV refines with 10 LM iterations; 20 with a relative-cost stop reaches the
+        // optimum to rounding here.
+        if let Some(hr) = homography_fast::refine_lm(&h, &sub, 20, &mut scratch) {
             let m = HomographyModel(hr);
-            let t = params.ransac.threshold;
+            let t2 = params.ransac.threshold * params.ransac.threshold;
             let new_inl: Vec<usize> = (0..data.len())
-                .filter(|&i| m.residual(&data[i]) <= t)
+                .filter(|&i| m.residual_sq(&data[i]) <= t2)
                 .collect();
             if new_inl.len() >= inliers.len() && hr.iter().all(|v| v.is_finite()) {
                 h = hr;

@@ -186,6 +186,28 @@ impl Default for AugmentParams {
 }
 
 impl AugmentParams {
+    /// Milder geometry for the press verifier: rotation ±10°, shift ±5 %, shear 0.05, zoom
+    /// ±10 %, flip; photometric brightness ±20, contrast ±15 %, noise σ ≤ 3, blur p 0.2.
+    /// The verifier's patch is centred on the fingertip it judges: the default ±20 % shift
+    /// (±13 px of a 64 px patch, about a finger's width) often centres a neighbour instead, and
+    /// on the built-in scenarios it trained to 0.73 validation accuracy against 0.81 without
+    /// augmentation (`docs/bench/2026-12-13-learn.md`).
+    #[must_use]
+    pub fn mild() -> Self {
+        Self {
+            rotation_deg: 10.0,
+            width_shift: 0.05,
+            height_shift: 0.05,
+            shear: 0.05,
+            zoom: 0.1,
+            horizontal_flip: true,
+            brightness: 20.0,
+            contrast: 0.15,
+            noise_sigma: 3.0,
+            blur_probability: 0.2,
+        }
+    }
+
     /// No augmentation at all.
     #[must_use]
     pub fn none() -> Self {

@@ -31,6 +31,10 @@ use crate::patch::{HEIGHT_ZERO, Hand, PATCH_SIZE, Patch, PressLabel, Sample};
 /// so 16 levels/px spreads ±8 px of relief over the byte.
 pub const HEIGHT_GAIN_PER_PX: f32 = 16.0;
 
+/// Disparities searched by the height channel's SGM: the simulator's desk at 450 mm is ≈ 68 px,
+/// a hand 150 mm above it ≈ 100 px.
+pub const HEIGHT_NUM_DISPARITIES: u32 = 128;
+
 /// Format name of `manifest.json`.
 pub const DATASET_FORMAT: &str = "stereotype-press-dataset";
 /// Version of the dataset folder.
@@ -76,7 +80,7 @@ impl Default for CutParams {
         Self {
             patch_size: PATCH_SIZE,
             sgm: SgmParams {
-                num_disparities: 128,
+                num_disparities: HEIGHT_NUM_DISPARITIES,
                 ..SgmParams::default()
             },
             height_gain_per_px: HEIGHT_GAIN_PER_PX,
@@ -140,11 +144,13 @@ impl PatchCutter {
     }
 
     /// Cuts one patch per centre `(x, y)` (rectified left px) from a rectified grey pair.
-    /// Disparity is computed by SGM on the band of rows the patches cover only; pixels outside
-    /// the image repeat the nearest edge pixel.
+    /// Disparity is computed by SGM only on the window the patches cover (their rows and
+    /// columns plus an 8 px margin, and the disparity range to the left); pixels outside the
+    /// image repeat the nearest edge pixel.
     ///
     /// # Errors
-    /// The images differ in size, or are too narrow for the disparity range.
+    /// The images differ in size or are too narrow for the disparity range; a non-finite
+    /// centre.
     pub fn cut(
         &mut self,
         left: &ImageView<'_, u8>,
@@ -163,20 +169,38 @@ impl PatchCutter {
         }
         let s = self.params.patch_size as i64;
         let half = s / 2;
-        let h = left.height() as i64;
-        // Rows covered by the patches plus a margin for the matcher's window.
-        let margin = 8;
-        let mut y0 = h;
-        let mut y1 = 0;
-        for &(_, cy) in centres {
-            let c = cy.round() as i64;
-            y0 = y0.min(c - half - margin);
-            y1 = y1.max(c - half + s + margin);
+        let (w, h) = (left.width() as i64, left.height() as i64);
+        if centres
+            .iter()
+            .any(|c| !(c.0.is_finite() && c.1.is_finite()))
+        {
+            return Err(LearnError::InvalidParam {
+                name: "patch centre",
+                got: format!("{centres:?}"),
+                expected: "finite pixel coordinates",
+            });
         }
+        // The window SGM runs on: the rows the patches cover plus a margin for the matcher's
+        // window, and the columns they cover plus, on the left, the disparity range (a left
+        // pixel at x matches right pixels down to x − max disparity).
+        let margin = 8;
+        let sgm = &self.params.sgm;
+        let need = i64::from(sgm.num_disparities) + i64::from(sgm.min_disparity.max(0)) + 1;
+        let (mut x0, mut x1, mut y0, mut y1) = (w, 0, h, 0);
+        for &(cx, cy) in centres {
+            let (cx, cy) = (cx.round() as i64, cy.round() as i64);
+            x0 = x0.min(cx - half - need - margin);
+            x1 = x1.max(cx - half + s + margin);
+            y0 = y0.min(cy - half - margin);
+            y1 = y1.max(cy - half + s + margin);
+        }
+        let x0 = x0.clamp(0, w - 1);
+        let x1 = x1.clamp(0, w).max((x0 + need + margin).min(w));
+        let (x0, x1) = (x0 as usize, (x1 as usize).max(x0 as usize + 1));
         let y0 = y0.clamp(0, h - 1) as usize;
         let y1 = (y1.clamp(0, h) as usize).max(y0 + 1);
-        let band = Rect::new(0, y0, left.width(), y1 - y0);
-        let (lb, rb) = (left.sub(band)?, right.sub(band)?);
+        let window = Rect::new(x0, y0, x1 - x0, y1 - y0);
+        let (lb, rb) = (left.sub(window)?, right.sub(window)?);
         let disp = self.sgm.compute_alloc(&lb, &rb)?;
         let dv = disp.view();
         let gain = self.params.height_gain_per_px;
@@ -189,9 +213,9 @@ impl PatchCutter {
                 clamped(left, ox + x as i64, oy + y as i64)
             });
             let d = Image::from_fn(s as usize, s as usize, |x, y| {
-                // Rows outside the band repeat the band's edge (the band covers every patch
-                // row that lies inside the image).
-                clamped(&dv, ox + x as i64, oy + y as i64 - y0 as i64)
+                // Pixels outside the window repeat its edge (the window covers every patch
+                // pixel that lies inside the image, so this is the image's edge).
+                clamped(&dv, ox + x as i64 - x0 as i64, oy + y as i64 - y0 as i64)
             });
             valid.clear();
             valid.extend(d.rows().flatten().copied().filter(|v| v.is_finite()));
@@ -565,6 +589,10 @@ pub struct RecordingInfo {
     pub counts: LabelCounts,
 }
 
+fn default_num_disparities() -> u32 {
+    HEIGHT_NUM_DISPARITIES
+}
+
 /// `manifest.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Manifest {
@@ -578,6 +606,10 @@ pub struct Manifest {
     pub channels: Vec<String>,
     /// Height channel gain, levels per px.
     pub height_gain_per_px: f32,
+    /// Disparities searched by the height channel's SGM (absent in files of the first sessions:
+    /// [`HEIGHT_NUM_DISPARITIES`]).
+    #[serde(default = "default_num_disparities")]
+    pub height_num_disparities: u32,
     /// Where the centres came from.
     pub centre_source: String,
     /// Seed of the sampling and split.
@@ -689,6 +721,7 @@ pub fn build_dataset(
         patch_size: params.cut.patch_size,
         channels: vec!["grey".into(), "height".into()],
         height_gain_per_px: params.cut.height_gain_per_px,
+        height_num_disparities: params.cut.sgm.num_disparities,
         centre_source: "truth.json left_px mapped into the rectified left image".into(),
         seed: params.seed,
         recordings: Vec::new(),
@@ -781,6 +814,7 @@ impl PatchDataset {
             patch_size: size,
             channels: vec!["grey".into(), "height".into()],
             height_gain_per_px: HEIGHT_GAIN_PER_PX,
+            height_num_disparities: HEIGHT_NUM_DISPARITIES,
             centre_source: "synthetic".into(),
             seed: 0,
             recordings: recordings

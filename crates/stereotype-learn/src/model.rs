@@ -15,8 +15,9 @@ use crate::patch::{HEIGHT_ZERO, PATCH_SIZE, Patch, PressLabel};
 
 /// Format name written into `spec.json`.
 pub const MODEL_FORMAT: &str = "stereotype-press-verifier";
-/// Version of the model file pair; a file of another version is refused.
-pub const MODEL_VERSION: u32 = 1;
+/// Version of the model file pair; a file of another version is refused. Version 2 added
+/// [`ArchSpec::downscale`] and [`InputSpec::height_num_disparities`].
+pub const MODEL_VERSION: u32 = 2;
 /// File name of the weights inside a model folder.
 pub const WEIGHTS_FILE: &str = "model.safetensors";
 /// File name of the spec inside a model folder.
@@ -35,6 +36,9 @@ pub struct InputSpec {
     pub height_zero: u8,
     /// Grey levels of the height channel per pixel of disparity above the patch median.
     pub height_gain_per_px: f32,
+    /// Disparities searched by the SGM matcher of the height channel (the cutter's
+    /// `sgm.num_disparities`).
+    pub height_num_disparities: u32,
 }
 
 impl Default for InputSpec {
@@ -46,14 +50,18 @@ impl Default for InputSpec {
             grey_scale: "grey/255-0.5".into(),
             height_zero: HEIGHT_ZERO,
             height_gain_per_px: crate::dataset::HEIGHT_GAIN_PER_PX,
+            height_num_disparities: crate::dataset::HEIGHT_NUM_DISPARITIES,
         }
     }
 }
 
-/// The layers: three 3×3 conv (padding 1) + ReLU + 2×2 max-pool stages, a dense ReLU layer, and
-/// a softmax over the classes.
+/// The layers: an optional `downscale`×`downscale` mean pooling of the input, three 3×3 conv
+/// (padding 1) + ReLU + 2×2 max-pool stages, a dense ReLU layer, and a softmax over the classes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ArchSpec {
+    /// Mean-pooling factor applied to the input before the first conv (1 = none; 2 turns a
+    /// 64×64 patch into 32×32, a quarter of the work of every later layer).
+    pub downscale: usize,
     /// Output channels of the three conv stages.
     pub conv: [usize; 3],
     /// Width of the dense layer.
@@ -63,16 +71,56 @@ pub struct ArchSpec {
 }
 
 impl Default for ArchSpec {
-    /// The original design's baseline: 32, 32, 64 channels and dense 128.
+    /// The fast verifier, [`ArchSpec::fast`].
     fn default() -> Self {
+        Self::fast()
+    }
+}
+
+impl ArchSpec {
+    fn three_classes() -> Vec<String> {
+        PressLabel::ALL
+            .iter()
+            .map(|l| l.name().to_string())
+            .collect()
+    }
+
+    /// The fast verifier: a 2× mean downscale (64×64 → 32×32), 8, 16, 32 channels, dense 32.
+    /// ≈ 0.75 M multiply-adds per 64×64 patch (see `docs/algorithms/learn.md` §6).
+    #[must_use]
+    pub fn fast() -> Self {
         Self {
+            downscale: 2,
+            conv: [8, 16, 32],
+            dense: 32,
+            classes: Self::three_classes(),
+        }
+    }
+
+    /// The original design's baseline: full resolution, 32, 32, 64 channels and dense 128
+    /// (≈ 17 M multiply-adds per 64×64 patch).
+    #[must_use]
+    pub fn baseline() -> Self {
+        Self {
+            downscale: 1,
             conv: [32, 32, 64],
             dense: 128,
-            classes: PressLabel::ALL
-                .iter()
-                .map(|l| l.name().to_string())
-                .collect(),
+            classes: Self::three_classes(),
         }
+    }
+
+    /// Multiply-adds of one forward pass on a `patch_size`² patch with `channels` inputs.
+    #[must_use]
+    pub fn multiply_adds(&self, patch_size: usize, channels: usize) -> usize {
+        let mut n = patch_size / self.downscale.max(1);
+        let mut cin = channels;
+        let mut total = 0;
+        for &c in &self.conv {
+            total += n * n * c * cin * 9;
+            n /= 2;
+            cin = c;
+        }
+        total + n * n * cin * self.dense + self.dense * self.classes.len()
     }
 }
 
@@ -108,15 +156,23 @@ impl ModelSpec {
     /// Checks the sizes.
     ///
     /// # Errors
-    /// Patch size not a positive multiple of 8, a zero layer width, fewer than two classes, or
-    /// channels other than `grey`[, `height`].
+    /// A downscale outside 1..=4, a patch size not a positive multiple of 8·downscale, a zero
+    /// layer width, fewer than two classes, or channels other than `grey`[, `height`].
     pub fn validate(&self) -> Result<(), LearnError> {
+        let ds = self.arch.downscale;
+        if !(1..=4).contains(&ds) {
+            return Err(LearnError::InvalidParam {
+                name: "arch.downscale",
+                got: ds.to_string(),
+                expected: "1..=4",
+            });
+        }
         let s = self.input.patch_size;
-        if s == 0 || s % 8 != 0 || s > 512 {
+        if s == 0 || s % (8 * ds) != 0 || s > 512 {
             return Err(LearnError::InvalidParam {
                 name: "input.patch_size",
-                got: s.to_string(),
-                expected: "a multiple of 8 in 8..=512",
+                got: format!("{s} (arch.downscale {ds})"),
+                expected: "a multiple of 8·downscale in 8..=512",
             });
         }
         let ch = &self.input.channels;
@@ -145,6 +201,52 @@ impl ModelSpec {
     }
 }
 
+/// The first field in which two input specs differ: its name, the file's value and the
+/// expected one.
+fn input_difference(got: &InputSpec, want: &InputSpec) -> Option<(&'static str, String, String)> {
+    let pair = |name, a: String, b: String| (a != b).then_some((name, a, b));
+    pair(
+        "input.patch_size",
+        got.patch_size.to_string(),
+        want.patch_size.to_string(),
+    )
+    .or_else(|| {
+        pair(
+            "input.channels",
+            format!("{:?}", got.channels),
+            format!("{:?}", want.channels),
+        )
+    })
+    .or_else(|| {
+        pair(
+            "input.grey_scale",
+            got.grey_scale.clone(),
+            want.grey_scale.clone(),
+        )
+    })
+    .or_else(|| {
+        pair(
+            "input.height_zero",
+            got.height_zero.to_string(),
+            want.height_zero.to_string(),
+        )
+    })
+    .or_else(|| {
+        pair(
+            "input.height_gain_per_px",
+            got.height_gain_per_px.to_string(),
+            want.height_gain_per_px.to_string(),
+        )
+    })
+    .or_else(|| {
+        pair(
+            "input.height_num_disparities",
+            got.height_num_disparities.to_string(),
+            want.height_num_disparities.to_string(),
+        )
+    })
+}
+
 const NAMES: [&str; 10] = [
     "conv1.weight",
     "conv1.bias",
@@ -158,6 +260,9 @@ const NAMES: [&str; 10] = [
     "fc2.bias",
 ];
 
+/// A tensor read back as its shape and its values in row-major order.
+pub(crate) type FlatTensor = (Vec<usize>, Vec<f32>);
+
 /// The network with its weights (CPU).
 #[derive(Debug)]
 pub struct PressNet {
@@ -169,7 +274,7 @@ pub struct PressNet {
 fn shapes(spec: &ModelSpec) -> [Vec<usize>; 10] {
     let cin = spec.input.channels.len();
     let [c1, c2, c3] = spec.arch.conv;
-    let s = spec.input.patch_size / 8;
+    let s = spec.input.patch_size / (8 * spec.arch.downscale);
     let flat = c3 * s * s;
     let d = spec.arch.dense;
     let k = spec.arch.classes.len();
@@ -229,6 +334,18 @@ impl PressNet {
     /// The trainable variables (for an optimiser), in [`NAMES`] order.
     pub(crate) fn vars(&self) -> &[Var] {
         &self.vars
+    }
+
+    /// The weights as flat f32 vectors in [`NAMES`] order, with their shapes (candle layout:
+    /// conv `[out, in, 3, 3]`, dense `[out, in]`).
+    pub(crate) fn weights(&self) -> Result<Vec<FlatTensor>, LearnError> {
+        self.vars
+            .iter()
+            .map(|v| {
+                let t = v.as_tensor();
+                Ok((t.dims().to_vec(), t.flatten_all()?.to_vec1::<f32>()?))
+            })
+            .collect()
     }
 
     /// A copy of the current weights.
@@ -293,7 +410,8 @@ impl PressNet {
     /// Tensor shape errors.
     pub fn logits(&self, x: &Tensor) -> Result<Tensor, LearnError> {
         let v: Vec<&Tensor> = self.vars.iter().map(Var::as_tensor).collect();
-        let mut h = x.clone();
+        let ds = self.spec.arch.downscale;
+        let mut h = if ds > 1 { x.avg_pool2d(ds)? } else { x.clone() };
         for stage in 0..3 {
             let (w, b) = (v[2 * stage], v[2 * stage + 1]);
             let c = b.dims1()?;
@@ -424,12 +542,12 @@ impl PressNet {
             field: "spec".into(),
             expected: e.to_string(),
         })?;
-        if &spec.input != expected {
+        if let Some((what, got, want)) = input_difference(&spec.input, expected) {
             return Err(LearnError::ModelMismatch {
                 path: spec_path,
-                what: "input spec",
-                got: serde_json::to_string(&spec.input).unwrap_or_default(),
-                expected: serde_json::to_string(expected).unwrap_or_default(),
+                what,
+                got,
+                expected: want,
             });
         }
         spec.validate()?;

@@ -26,6 +26,7 @@ fn spec() -> ModelSpec {
             ..InputSpec::default()
         },
         ArchSpec {
+            downscale: 1,
             conv: [4, 4, 8],
             dense: 16,
             ..ArchSpec::default()
@@ -138,23 +139,29 @@ fn save_load_round_trip_and_refusals() {
     assert_eq!(net.score(&batch), back.score(&batch));
     assert_eq!(net.spec(), back.spec());
 
-    // The default input spec (64×64) differs: refused.
+    // The default input spec (64×64) differs: refused, naming the file and the field.
     let err = PressNet::load(dir.path()).unwrap_err();
     assert!(
         matches!(
             err,
             LearnError::ModelMismatch {
-                what: "input spec",
+                what: "input.patch_size",
                 ..
             }
         ),
         "{err}"
     );
+    let msg = err.to_string();
+    assert!(
+        msg.contains("spec.json") && msg.contains("input.patch_size") && msg.contains("64"),
+        "{msg}"
+    );
 
     // Another version: refused with both numbers in the message.
     let sp = dir.path().join("spec.json");
     let text = std::fs::read_to_string(&sp).unwrap();
-    std::fs::write(&sp, text.replace("\"version\": 1", "\"version\": 2")).unwrap();
+    assert!(text.contains("\"version\": 2"), "{text}");
+    std::fs::write(&sp, text.replace("\"version\": 2", "\"version\": 1")).unwrap();
     let err = PressNet::load_expecting(dir.path(), &expect).unwrap_err();
     let msg = err.to_string();
     assert!(
@@ -167,7 +174,10 @@ fn save_load_round_trip_and_refusals() {
         ),
         "{msg}"
     );
-    assert!(msg.contains('2') && msg.contains("reads 1"), "{msg}");
+    assert!(
+        msg.contains("version is 1") && msg.contains("reads 2") && msg.contains("spec.json"),
+        "{msg}"
+    );
 }
 
 #[test]

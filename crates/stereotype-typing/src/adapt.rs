@@ -4,9 +4,14 @@
 //! is flat that is the fingertip, but a finger that presses steeply shows its last knuckle
 //! instead, a few millimetres higher. The *changes* of that height follow the pad exactly (the
 //! whole finger goes down with the key), so each finger's height is referred to the lowest level
-//! it reaches — the bottom of the key travel (or the paper) — learned online: the floor follows
-//! new minima at once (of a 3-frame median, so single outliers don't count) and drifts up slowly
-//! otherwise, so a wrong minimum is forgotten.
+//! it reaches at the end of a *stroke* — the bottom of the key travel (or the paper) — learned
+//! online: the floor follows new minima at once (of a 3-frame median, so single outliers don't
+//! count) and drifts up slowly otherwise, so a wrong minimum is forgotten.
+//!
+//! Only a minimum that ends a stroke counts: the finger must have come down at least
+//! [`AdaptParams::learn_stroke_mm`] within [`AdaptParams::learn_window_ms`]. A resting finger
+//! sits on the key tops and never strokes, so its floor stays unknown and its rest is not
+//! mistaken for the bottom of a press.
 
 use crate::TypingError;
 
@@ -19,6 +24,11 @@ pub struct AdaptParams {
     pub rise_mm_s: f64,
     /// Lowest measured height accepted as a floor (mm; default −15).
     pub min_floor_mm: f64,
+    /// Descent that makes a minimum the end of a stroke (mm; default 6: a press from a hover
+    /// of ≥ 2 mm plus the 4 mm travel, far above the ≈ 1 mm jitter of a resting finger).
+    pub learn_stroke_mm: f64,
+    /// Window in which that descent must happen (ms; default 500).
+    pub learn_window_ms: f64,
 }
 
 impl Default for AdaptParams {
@@ -27,6 +37,8 @@ impl Default for AdaptParams {
             default_offset_mm: 4.0,
             rise_mm_s: 0.5,
             min_floor_mm: -15.0,
+            learn_stroke_mm: 6.0,
+            learn_window_ms: 500.0,
         }
     }
 }
@@ -51,16 +63,60 @@ impl AdaptParams {
                 expected: "0 ≤ value < 100 mm/s",
             });
         }
+        if !(self.learn_stroke_mm.is_finite() && self.learn_stroke_mm >= 0.0) {
+            return Err(TypingError::InvalidParam {
+                name: "learn_stroke_mm",
+                got: self.learn_stroke_mm.to_string(),
+                expected: "a finite value ≥ 0 mm",
+            });
+        }
+        if !(self.learn_window_ms > 0.0 && self.learn_window_ms <= 5000.0) {
+            return Err(TypingError::InvalidParam {
+                name: "learn_window_ms",
+                got: self.learn_window_ms.to_string(),
+                expected: "0 < value ≤ 5000 ms",
+            });
+        }
         Ok(())
     }
 }
 
-#[derive(Clone, Copy, Debug, Default)]
+/// Samples of recent medians kept per finger: 0.5 s at 120 fps.
+const PEAK_HISTORY: usize = 64;
+
+#[derive(Clone, Copy, Debug)]
 struct FingerFloor {
     recent: [f64; 3],
     n: usize,
     floor: Option<f64>,
     last_t: f64,
+    /// Recent (t_ms, median) pairs, a ring.
+    medians: [(f64, f64); PEAK_HISTORY],
+    next: usize,
+}
+
+impl Default for FingerFloor {
+    fn default() -> Self {
+        Self {
+            recent: [0.0; 3],
+            n: 0,
+            floor: None,
+            last_t: 0.0,
+            medians: [(f64::NEG_INFINITY, f64::NAN); PEAK_HISTORY],
+            next: 0,
+        }
+    }
+}
+
+impl FingerFloor {
+    /// Highest median within `window_ms` before `t_ms`.
+    fn peak(&self, t_ms: f64, window_ms: f64) -> f64 {
+        self.medians
+            .iter()
+            .filter(|(t, m)| t_ms - t <= window_ms && m.is_finite())
+            .map(|m| m.1)
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
 }
 
 /// Per-finger floors; turns measured heights into pad heights.
@@ -100,9 +156,15 @@ impl HeightReference {
             let mut r = f.recent;
             r.sort_by(f64::total_cmp);
             let med = r[1];
-            if med >= p.min_floor_mm && f.floor.is_none_or(|fl| med < fl) {
+            let stroke = f.peak(t_ms, p.learn_window_ms) - med;
+            if med >= p.min_floor_mm
+                && stroke >= p.learn_stroke_mm
+                && f.floor.is_none_or(|fl| med < fl)
+            {
                 f.floor = Some(med);
             }
+            f.medians[f.next] = (t_ms, med);
+            f.next = (f.next + 1) % PEAK_HISTORY;
         }
         match f.floor {
             // Only a floor that lies below the default offset's prediction is trusted: before
@@ -135,5 +197,20 @@ mod tests {
         let last: Vec<_> = out.iter().filter(|o| o.0 == 2).collect();
         assert!((last[25].2 + 4.0).abs() < 0.1, "{:?}", last[25]);
         assert!((last[50].2 - 12.0).abs() < 0.5, "{:?}", last[50]);
+    }
+
+    /// A finger resting on the key tops, measured 2 mm low with ±0.8 mm jitter, never strokes:
+    /// its floor stays unknown and its pad height is its measurement minus the default offset,
+    /// never the −4 mm of a key bottom that a floor learned at rest would give.
+    #[test]
+    fn a_resting_finger_learns_no_floor() {
+        let mut r = HeightReference::new(AdaptParams::default(), 4.0).unwrap();
+        let mut t = 0.0;
+        for k in 0..300 {
+            let jitter = [0.8, -0.8, 0.3, -0.5, 0.0][k % 5];
+            let h = r.update(4, t, -2.0 + jitter);
+            assert!((h - (-2.0 + jitter - 4.0)).abs() < 1e-9, "frame {k}: {h}");
+            t += 1000.0 / 60.0;
+        }
     }
 }

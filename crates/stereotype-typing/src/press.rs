@@ -9,15 +9,21 @@
 //! ```text
 //!            h > hover_mm                    h < contact_mm
 //!   Away ─────────────── Hover/Rest ───────────────────────► (contact point recorded)
-//!                            │  mechanical: h < −press_depth_mm
+//!                            │  mechanical: h < −press_depth_mm (+ the rest level if < 0)
 //!                            │  printed:    h < contact_mm and descent speed ≥ min_tap_speed
+//!                            │  both: held for confirm_ms, after a stroke ≥ min_stroke_mm
 //!                            ▼
 //!                          Down ── h > −release_depth_mm (printed: h > release_mm) ──► Up
 //! ```
 //! Hysteresis (`press_depth_mm` > `release_depth_mm`) keeps depth noise from chattering, and a
 //! finger that is lost for more than `max_missing_frames` while down is released, so no key stays
-//! stuck and no event already emitted is taken back.
+//! stuck and no event already emitted is taken back. Measured heights are not perfect: a rest
+//! can read a few mm low (the height reference is tuned for steep pressing fingers), a misread
+//! tip can dip for a frame. Hence the three guards: a press needs a *stroke* (it came down from
+//! at least `min_stroke_mm` higher within `stroke_window_ms`), it must *hold* for `confirm_ms`,
+//! and it must go below the finger's own *rest level* when that level is below the key tops.
 
+use stereotype_core::{ImageView, Rgb8};
 use stereotype_layout::{Finger, Layout};
 
 use crate::TypingError;
@@ -29,8 +35,9 @@ use crate::keys::KeyLookup;
 pub enum KeyboardKind {
     /// Keys with travel: a press goes below the key tops.
     Mechanical {
-        /// Depth below the key tops that makes a press (mm). Default 1.5: well past depth noise
-        /// of about ±0.5 mm at 400 mm, well short of a 4 mm travel.
+        /// Depth below the key tops that makes a press (mm). Default 1.0: past the depth noise
+        /// of about ±0.5 mm at 400 mm, well short of a 4 mm travel (a resting finger that
+        /// reads low is kept from typing by [`PressParams::min_stroke_mm`]).
         press_depth_mm: f64,
         /// Depth above which a pressed key is released (mm); smaller than `press_depth_mm`.
         release_depth_mm: f64,
@@ -57,6 +64,18 @@ pub struct PressParams {
     pub contact_mm: f64,
     /// Frames a finger may be unobserved before a held key is released.
     pub max_missing_frames: usize,
+    /// Descent a press needs within `stroke_window_ms` (mm; default 3): a resting finger that
+    /// already sits low (its rest misread, or a key held half down) does not type by jitter.
+    pub min_stroke_mm: f64,
+    /// Window for that descent (ms; default 400).
+    pub stroke_window_ms: f64,
+    /// Mechanical presses must go `press_depth_mm` below the finger's own rest level when it
+    /// rests below the key tops (default true): a rest misread low is not a press.
+    pub rest_relative: bool,
+    /// Time the press condition must hold, counting each sample for the interval since the
+    /// one before it (ms; default 20): two samples at 60 fps, one at 30. A key stays down for
+    /// 100 ms or more; a misread tip dips for one frame.
+    pub confirm_ms: f64,
     /// Contact point → key.
     pub lookup: KeyLookup,
 }
@@ -65,11 +84,15 @@ impl Default for PressParams {
     fn default() -> Self {
         Self {
             keyboard: KeyboardKind::Mechanical {
-                press_depth_mm: 1.5,
-                release_depth_mm: 0.6,
+                press_depth_mm: 1.0,
+                release_depth_mm: 0.4,
             },
             contact_mm: 1.0,
             max_missing_frames: 3,
+            min_stroke_mm: 3.0,
+            stroke_window_ms: 400.0,
+            rest_relative: true,
+            confirm_ms: 20.0,
             lookup: KeyLookup::default(),
         }
     }
@@ -145,6 +168,19 @@ impl PressParams {
         if !(self.contact_mm.is_finite() && self.contact_mm > -5.0 && self.contact_mm < 10.0) {
             return bad("contact_mm", self.contact_mm, "-5 < value < 10 mm");
         }
+        if !(self.min_stroke_mm.is_finite() && self.min_stroke_mm >= 0.0) {
+            return bad("min_stroke_mm", self.min_stroke_mm, "a finite value ≥ 0 mm");
+        }
+        if !(self.confirm_ms >= 0.0 && self.confirm_ms <= 500.0) {
+            return bad("confirm_ms", self.confirm_ms, "0 ≤ value ≤ 500 ms");
+        }
+        if !(self.stroke_window_ms > 0.0 && self.stroke_window_ms <= 5000.0) {
+            return bad(
+                "stroke_window_ms",
+                self.stroke_window_ms,
+                "0 < value ≤ 5000 ms",
+            );
+        }
         if !(self.lookup.max_distance_mm >= 0.0 && self.lookup.max_distance_mm.is_finite()) {
             return bad(
                 "max_distance_mm",
@@ -165,6 +201,8 @@ pub struct TipSample {
     pub pos_mm: [f64; 2],
     /// Height of the pad above the key tops (mm, + up).
     pub height_mm: f64,
+    /// Where the fingertip is in the rectified left image (full-image px; NaN when unknown).
+    pub left_px: [f64; 2],
     /// Whether the finger was seen in this frame (when false, the other fields are ignored).
     pub valid: bool,
 }
@@ -184,15 +222,30 @@ pub struct Candidate {
     pub descent_speed_mm_s: f64,
     /// The geometry's own confidence in `[0, 1]`.
     pub confidence: f64,
+    /// Where the fingertip is in the rectified left image (full-image px; NaN when unknown).
+    pub left_px: [f64; 2],
+}
+
+/// The rectified views of the current frame, as far as the recogniser rectified them.
+#[derive(Clone, Copy, Debug)]
+pub struct VerifierView<'a> {
+    /// Rectified left view (a region of the full image).
+    pub left: ImageView<'a, Rgb8>,
+    /// Rectified right view, the same region.
+    pub right: ImageView<'a, Rgb8>,
+    /// Position of the views' pixel (0, 0) in the full rectified image.
+    pub origin: [usize; 2],
 }
 
 /// A second opinion on candidate presses (the learned CNN verifier plugs in here).
 pub trait PressVerifier: Send {
-    /// The probability in `[0, 1]` that `candidate` is a real press.
-    fn probability(&mut self, candidate: &Candidate) -> f64;
+    /// The probability in `[0, 1]` that `candidate` is a real press; `view` holds the frame's
+    /// rectified images when the caller has them.
+    fn probability(&mut self, candidate: &Candidate, view: Option<&VerifierView<'_>>) -> f64;
 }
 
-const HISTORY: usize = 16;
+/// Samples kept per finger: 0.5 s at 64 fps, 1 s at 32.
+const HISTORY: usize = 32;
 
 #[derive(Clone, Copy, Debug, Default)]
 struct Held {
@@ -209,9 +262,42 @@ struct FingerState {
     missing: usize,
     contact_pos: Option<[f64; 2]>,
     held: Option<Held>,
+    /// Time covered by the consecutive samples that met the press condition (ms).
+    below_ms: f64,
+    /// Where the finger last sat still (mm; see [`FingerState::update_rest`]).
+    rest_h: Option<f64>,
 }
 
+/// Samples a finger must sit still for its rest level to be taken (0.33 s at 60 fps).
+const REST_SAMPLES: usize = 20;
+/// Largest spread of those samples (mm).
+const REST_SPREAD_MM: f64 = 1.5;
+
 impl FingerState {
+    /// Takes the median of the last [`REST_SAMPLES`] heights as the finger's rest level when
+    /// they span less than [`REST_SPREAD_MM`]: a finger that sits still is resting, and
+    /// where it rests is what its measurement reads at the key tops.
+    fn update_rest(&mut self) {
+        if self.len < REST_SAMPLES {
+            return;
+        }
+        let mut last = [0.0; REST_SAMPLES];
+        for (d, s) in last
+            .iter_mut()
+            .zip(&self.history[self.len - REST_SAMPLES..self.len])
+        {
+            *d = s.1;
+        }
+        let (lo, hi) = last
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &h| {
+                (a.min(h), b.max(h))
+            });
+        if hi - lo < REST_SPREAD_MM {
+            last.sort_by(f64::total_cmp);
+            self.rest_h = Some(last[REST_SAMPLES / 2]);
+        }
+    }
     fn push(&mut self, t: f64, h: f64) {
         if self.len == HISTORY {
             self.history.rotate_left(1);
@@ -234,6 +320,40 @@ impl FingerState {
         } else {
             (h0 - h1) / (t1 - t0) * 1000.0
         }
+    }
+    /// Time from the sample before the newest to the newest (ms), at most 50 (a gap in the
+    /// samples is not time the finger was seen down); 16.7 for a first sample.
+    fn interval_ms(&self) -> f64 {
+        match self.history[..self.len] {
+            [.., (t0, _), (t1, _)] => (t1 - t0).clamp(0.0, 50.0),
+            _ => 1000.0 / 60.0,
+        }
+    }
+    /// How far the newest sample lies below the highest 3-sample median within `window_ms`
+    /// (the median, so a one-frame spike of a misread tip is no peak to come down from).
+    fn stroke(&self, window_ms: f64) -> f64 {
+        let hist = &self.history[..self.len];
+        let Some(&(t1, h1)) = hist.last() else {
+            return 0.0;
+        };
+        let peak = hist
+            .windows(3)
+            .filter(|w| t1 - w[1].0 <= window_ms)
+            .map(|w| {
+                let (a, b, c) = (w[0].1, w[1].1, w[2].1);
+                a.max(b).min(a.min(b).max(c))
+            })
+            .fold(f64::NEG_INFINITY, f64::max);
+        let peak = if peak.is_finite() {
+            peak
+        } else {
+            // Fewer than three samples: the highest one.
+            hist.iter()
+                .filter(|(t, _)| t1 - t <= window_ms)
+                .map(|s| s.1)
+                .fold(f64::NEG_INFINITY, f64::max)
+        };
+        peak - h1
     }
 }
 
@@ -301,6 +421,19 @@ impl PressDetector {
         layout: &Layout,
         out: &mut Vec<KeyEvent>,
     ) {
+        self.update_with_view(frame, t_ms, samples, layout, None, out);
+    }
+
+    /// As [`PressDetector::update`], with the frame's rectified views for the verifier.
+    pub fn update_with_view(
+        &mut self,
+        frame: usize,
+        t_ms: f64,
+        samples: &[TipSample],
+        layout: &Layout,
+        view: Option<&VerifierView<'_>>,
+        out: &mut Vec<KeyEvent>,
+    ) {
         let mut seen = [false; 10];
         for s in samples
             .iter()
@@ -308,7 +441,7 @@ impl PressDetector {
         {
             let i = finger_index(s.finger);
             seen[i] = true;
-            self.step(i, s, frame, t_ms, layout, out);
+            self.step(i, s, frame, t_ms, layout, view, out);
         }
         for (i, &was_seen) in seen.iter().enumerate() {
             if was_seen {
@@ -316,7 +449,8 @@ impl PressDetector {
             }
             let st = &mut self.fingers[i];
             st.missing += 1;
-            st.len = 0;
+            // The history stays: its samples are time-stamped, and a finger lost for a frame
+            // in the middle of a stroke (motion blur) still came down from where it was.
             st.contact_pos = None;
             if st.missing > self.params.max_missing_frames {
                 if let Some(held) = st.held.take() {
@@ -342,12 +476,16 @@ impl PressDetector {
         frame: usize,
         t_ms: f64,
         layout: &Layout,
+        view: Option<&VerifierView<'_>>,
         out: &mut Vec<KeyEvent>,
     ) {
         let p = self.params;
         let st = &mut self.fingers[i];
         st.missing = 0;
         st.push(t_ms, s.height_mm);
+        if st.held.is_none() {
+            st.update_rest();
+        }
         let h = s.height_mm;
         if h < p.contact_mm {
             st.contact_pos.get_or_insert(s.pos_mm);
@@ -378,8 +516,13 @@ impl PressDetector {
         }
         let (fires, confidence, speed) = match p.keyboard {
             KeyboardKind::Mechanical { press_depth_mm, .. } => {
-                let conf = ((-h - press_depth_mm) / press_depth_mm * 0.5 + 0.5).clamp(0.0, 1.0);
-                (h < -press_depth_mm, conf, st.descent_speed(60.0))
+                // Below the key tops, and below where this finger rests when it rests low.
+                let level = -press_depth_mm
+                    + st.rest_h
+                        .filter(|_| p.rest_relative)
+                        .map_or(0.0, |r| r.min(0.0));
+                let conf = ((level - h) / press_depth_mm * 0.5 + 0.5).clamp(0.0, 1.0);
+                (h < level, conf, st.descent_speed(60.0))
             }
             KeyboardKind::Printed {
                 contact_mm,
@@ -397,6 +540,11 @@ impl PressDetector {
             }
         };
         if !fires {
+            st.below_ms = 0.0;
+            return;
+        }
+        st.below_ms += st.interval_ms();
+        if st.below_ms < p.confirm_ms || st.stroke(p.stroke_window_ms) < p.min_stroke_mm {
             return;
         }
         let pos = st.contact_pos.unwrap_or(s.pos_mm);
@@ -413,9 +561,10 @@ impl PressDetector {
             height_mm: h,
             descent_speed_mm_s: speed,
             confidence,
+            left_px: s.left_px,
         };
         if let Some(v) = self.verifier.as_mut() {
-            if v.probability(&cand) < self.verifier_threshold {
+            if v.probability(&cand, view) < self.verifier_threshold {
                 return;
             }
         }
@@ -426,6 +575,7 @@ impl PressDetector {
         };
         let st = &mut self.fingers[i];
         st.held = Some(held);
+        st.below_ms = 0.0;
         out.push(event(
             layout,
             EventKind::Press,
@@ -477,6 +627,7 @@ mod tests {
                 finger,
                 pos_mm: [u, v],
                 height_mm: h,
+                left_px: [f64::NAN; 2],
                 valid: true,
             };
             det.update(i, i as f64 * 1000.0 / 60.0, &[s], &layout, &mut out);
@@ -494,26 +645,70 @@ mod tests {
             "KeyG",
         );
         assert_eq!(ev.len(), 2, "{ev:?}");
+        // Frame 5 is the first below −1 mm, frame 6 confirms it (20 ms at 60 fps).
         assert_eq!(
             (ev[0].kind, ev[0].frame, ev[0].code.as_str()),
-            (EventKind::Press, 5, "KeyG")
+            (EventKind::Press, 6, "KeyG")
         );
         assert_eq!((ev[1].kind, ev[1].frame), (EventKind::Release, 9));
     }
 
     #[test]
     fn a_resting_finger_never_types() {
-        // Resting on the key top with ±0.8 mm of depth noise: never below −1.5 mm.
+        // Resting on the key top with ±0.8 mm of depth noise: never below −1.0 mm.
         let hs: Vec<f64> = (0..200).map(|i| 0.8 * ((i as f64) * 1.7).sin()).collect();
         assert!(run(PressParams::default(), &hs, "KeyF").is_empty());
     }
 
+    /// A resting finger whose rest reads −3.7 mm (below the 1 mm press depth, as a rest
+    /// misread by the default offset does) with ±0.8 mm jitter: no stroke of 3 mm, no press.
+    /// Then the same finger strokes 5 mm further down: exactly one press.
+    #[test]
+    fn a_low_rest_needs_a_stroke_to_type() {
+        let mut hs: Vec<f64> = (0..200)
+            .map(|i| -3.7 + 0.8 * ((i as f64) * 1.7).sin())
+            .collect();
+        assert!(run(PressParams::default(), &hs, "KeyF").is_empty());
+        hs.extend((0..10).map(|i| -3.7 - 0.5 * f64::from(i)));
+        hs.extend(std::iter::repeat_n(-8.7, 10));
+        hs.extend(std::iter::repeat_n(5.0, 10));
+        let ev = run(PressParams::default(), &hs, "KeyF");
+        let presses = ev.iter().filter(|e| e.kind == EventKind::Press).count();
+        assert_eq!(presses, 1, "{ev:?}");
+    }
+
+    /// A finger that rests reading −3.5 mm (its rest misread low), lifts 10 mm and lands back
+    /// on its rest key at −4.3 mm: within `press_depth_mm` (1 mm) of its rest level, so no
+    /// press although it is 1 mm below the key tops with a 10 mm stroke. Then it presses to
+    /// −6 mm (2.5 mm below its rest): one press.
+    #[test]
+    fn landing_back_on_a_low_rest_is_not_a_press() {
+        let mut hs: Vec<f64> = (0..30)
+            .map(|i| -3.5 + 0.2 * ((i as f64) * 1.3).sin())
+            .collect();
+        hs.extend([
+            -1.0, 2.0, 5.0, 6.5, 6.5, 5.0, 2.0, -1.0, -3.0, -4.3, -4.2, -4.3, -4.2,
+        ]);
+        hs.extend(std::iter::repeat_n(-4.0, 25));
+        assert!(run(PressParams::default(), &hs, "KeyJ").is_empty());
+        hs.extend([-1.0, 3.0, 6.0, 3.0, -2.0, -6.0, -6.0, -6.0, 2.0, 6.0]);
+        let ev = run(PressParams::default(), &hs, "KeyJ");
+        assert_eq!(
+            ev.iter().filter(|e| e.kind == EventKind::Press).count(),
+            1,
+            "{ev:?}"
+        );
+    }
+
     #[test]
     fn noise_around_the_threshold_does_not_chatter() {
-        // Hysteresis: once down at −1.6, values between −1.4 and −0.7 keep the key down.
+        // Hysteresis: down after −1.6, −1.4 (two samples below −1 mm, 8 mm of stroke); values
+        // between −1.3 and −0.45 (all below the −0.4 release) keep the key down.
         let ev = run(
             PressParams::default(),
-            &[0.0, -1.6, -1.4, -1.55, -0.7, -1.6, -0.5],
+            &[
+                8.0, 4.0, 0.0, -1.6, -1.4, -0.6, -0.9, -0.5, -1.3, -0.45, 3.0,
+            ],
             "KeyJ",
         );
         let presses = ev.iter().filter(|e| e.kind == EventKind::Press).count();
@@ -541,7 +736,7 @@ mod tests {
         let finger = Finger::new(Hand::Right, 3);
         let mut det = PressDetector::new(PressParams::default()).unwrap();
         let mut out = Vec::new();
-        for (i, h) in [5.0, 0.0, -3.0].iter().enumerate() {
+        for (i, h) in [5.0, 0.0, -3.0, -3.5].iter().enumerate() {
             det.update(
                 i,
                 i as f64 * 16.0,
@@ -549,17 +744,18 @@ mod tests {
                     finger,
                     pos_mm: [u, v],
                     height_mm: *h,
+                    left_px: [f64::NAN; 2],
                     valid: true,
                 }],
                 &layout,
                 &mut out,
             );
         }
-        for i in 3..10 {
+        for i in 4..10 {
             det.update(i, i as f64 * 16.0, &[], &layout, &mut out);
         }
         assert_eq!(out.len(), 2);
-        assert_eq!((out[1].kind, out[1].frame), (EventKind::Release, 6)); // missing frames 3,4,5 allowed
+        assert_eq!((out[1].kind, out[1].frame), (EventKind::Release, 7)); // missing frames 4,5,6 allowed
     }
 
     #[test]
@@ -583,7 +779,7 @@ mod tests {
 
     struct Veto;
     impl PressVerifier for Veto {
-        fn probability(&mut self, _: &Candidate) -> f64 {
+        fn probability(&mut self, _: &Candidate, _: Option<&VerifierView<'_>>) -> f64 {
             0.1
         }
     }
@@ -605,6 +801,7 @@ mod tests {
                     finger,
                     pos_mm: [u, v],
                     height_mm: *h,
+                    left_px: [f64::NAN; 2],
                     valid: true,
                 }],
                 &layout,

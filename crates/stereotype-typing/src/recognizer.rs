@@ -17,7 +17,7 @@ use stereotype_layout::{Finger, Layout};
 use crate::TypingError;
 use crate::adapt::{AdaptParams, HeightReference};
 use crate::event::KeyEvent;
-use crate::press::{PressDetector, PressParams, TipSample};
+use crate::press::{PressDetector, PressParams, PressVerifier, TipSample, VerifierView};
 use crate::rectify::StereoRectifier;
 use crate::register::{KeyboardPose, Registration, RegistrationParams, register_keyboard};
 use crate::source::StereoFrame;
@@ -41,6 +41,9 @@ pub struct RecognizerParams {
     pub press: Option<PressParams>,
     /// Height above the keys the rectified region covers (mm; 0 = default 60).
     pub roi_height_mm: f64,
+    /// Probability below which a verifier (see [`Recognizer::with_verifier`]) vetoes a
+    /// candidate press (0 = default 0.5).
+    pub verifier_threshold: f64,
 }
 
 /// What the recogniser saw in the last frame (for overlays and diagnostics).
@@ -63,6 +66,8 @@ pub struct Recognizer {
     tips: TipDetector,
     tracker: FingerTracker,
     press: Option<PressDetector>,
+    /// Waits here until the press detector exists (after registration).
+    verifier: Option<Box<dyn PressVerifier>>,
     heights: Option<HeightReference>,
     left: Image<Rgb8>,
     right: Image<Rgb8>,
@@ -96,6 +101,7 @@ impl Recognizer {
             tips,
             tracker,
             press: None,
+            verifier: None,
             heights: None,
             left: Image::new(0, 0),
             right: Image::new(0, 0),
@@ -103,6 +109,17 @@ impl Recognizer {
             report: FrameReport::default(),
             last_t_ns: None,
         })
+    }
+
+    /// Adds a second opinion on every candidate press (the learned CNN verifier): a candidate
+    /// it gives less than [`RecognizerParams::verifier_threshold`] is not typed.
+    #[must_use]
+    pub fn with_verifier(mut self, v: Box<dyn PressVerifier>) -> Self {
+        match self.press.take() {
+            Some(p) => self.press = Some(p.with_verifier(v)),
+            None => self.verifier = Some(v),
+        }
+        self
     }
 
     /// The layout typed on.
@@ -203,7 +220,14 @@ impl Recognizer {
                 None if reg.pose.printed => PressParams::printed(),
                 None => PressParams::default(),
             };
-            self.press = Some(PressDetector::new(press)?);
+            let mut detector = PressDetector::new(press)?;
+            if let Some(v) = self.verifier.take() {
+                detector = detector.with_verifier(v);
+            }
+            if self.params.verifier_threshold > 0.0 {
+                detector.verifier_threshold = self.params.verifier_threshold;
+            }
+            self.press = Some(detector);
             let travel = if reg.pose.printed {
                 0.0
             } else if self.params.travel_mm > 0.0 {
@@ -250,6 +274,7 @@ impl Recognizer {
                         finger: *f,
                         pos_mm: t.pos_mm,
                         height_mm: h,
+                        left_px: t.left_px,
                         valid: true,
                     });
                 }
@@ -257,16 +282,23 @@ impl Recognizer {
                     finger: *f,
                     pos_mm: [0.0, 0.0],
                     height_mm: f64::NAN,
+                    left_px: [f64::NAN; 2],
                     valid: false,
                 }),
             }
         }
         if let Some(p) = self.press.as_mut() {
-            p.update(
+            let view = VerifierView {
+                left: self.left.view(),
+                right: self.right.view(),
+                origin: [roi.x, roi.y],
+            };
+            p.update_with_view(
                 frame.index,
                 frame.t_ms(),
                 &samples,
                 &self.layout,
+                Some(&view),
                 &mut self.events,
             );
         }

@@ -65,7 +65,7 @@ impl Default for RegistrationParams {
             num_disparities: 128,
             plane_threshold_mm: 3.0,
             key_band_mm: [6.0, 45.0],
-            min_key_inliers: 1500,
+            min_key_inliers: 500,
             max_angle_deg: 25.0,
             corners: None,
             gap_depth_mm: 6.0,
@@ -154,13 +154,19 @@ pub fn register_keyboard(
         ..SgmParams::default()
     })?;
     let disparity = sgm.compute_alloc(&gl.view(), &gr.view())?;
-    let mut pts = Vec::new();
+    // Every other pixel with a disparity, and whether it is chromatic (skin, wood): the key
+    // plane is searched among the grey ones only, so hands held above the keys (as big as a
+    // numpad) cannot pass for it.
+    let (mut pts, mut chromatic) = (Vec::new(), Vec::new());
     for y in (0..disparity.height()).step_by(2) {
         for (x, &d) in disparity.row(y).iter().enumerate().step_by(2) {
             if d.is_finite()
                 && let Some(p) = geometry.point(x as f64, y as f64, f64::from(d))
             {
+                let c = left.row(y)[x];
+                let chroma = 2.0 * f64::from(c[0]) - f64::from(c[1]) - f64::from(c[2]);
                 pts.push(p);
+                chromatic.push(chroma > params.chroma_threshold);
             }
         }
     }
@@ -181,54 +187,82 @@ pub fn register_keyboard(
         .map_err(|e| fail(format!("no dominant plane: {e}")))?;
     let p1 = oriented(p1);
     let [lo, hi] = params.key_band_mm;
-    let band: Vec<Point3<f64>> = pts
+    let mut band: Vec<Point3<f64>> = pts
         .iter()
-        .filter(|p| {
+        .zip(&chromatic)
+        .filter(|&(p, &c)| {
             let h = p1.signed_distance(p).abs();
-            h >= lo && h <= hi
+            !c && h >= lo && h <= hi
         })
-        .copied()
+        .map(|(p, _)| *p)
         .collect();
-    let mut desk = p1;
-    let mut keys = p1;
-    let mut printed = true;
-    if band.len() >= params.min_key_inliers
-        && let Ok((p2, inl)) = fit_plane_robust(
+    // Candidate (desk, keys, printed) planes, best first: up to three planes parallel to the
+    // first one in the band, then the first plane itself (a printed keyboard lies on the desk).
+    let mut candidates = Vec::new();
+    for _ in 0..3 {
+        if band.len() < params.min_key_inliers {
+            break;
+        }
+        let Ok((p2, inl)) = fit_plane_robust(
             &band,
             &RansacParams {
                 threshold: 2.0,
                 ..rp
             },
             &mut rng,
-        )
-    {
+        ) else {
+            break;
+        };
+        if inl.len() < params.min_key_inliers {
+            break;
+        }
         let p2 = oriented(p2);
-        let parallel = p2.normal.dot(&p1.normal) > 10f64.to_radians().cos();
-        if parallel && inl.len() >= params.min_key_inliers {
+        if p2.normal.dot(&p1.normal) > 10f64.to_radians().cos() {
             let mean_h = inl
                 .iter()
                 .map(|&i| p1.signed_distance(&band[i]))
                 .sum::<f64>()
                 / inl.len() as f64;
-            printed = false;
-            if mean_h > 0.0 {
-                keys = p2;
+            candidates.push(if mean_h > 0.0 {
+                (p1, p2, false)
             } else {
-                desk = p2;
-                keys = p1;
+                (p2, p1, false)
+            });
+        }
+        let mut keep = vec![true; band.len()];
+        for &i in &inl {
+            keep[i] = false;
+        }
+        let mut k = keep.iter();
+        band.retain(|_| *k.next().unwrap_or(&true));
+    }
+    candidates.push((p1, p1, true));
+    let mut first_error = None;
+    let mut found = None;
+    for &(desk, keys, printed) in &candidates {
+        let placed = match params.corners {
+            Some(c) => pose_from_corners(&keys, geometry, layout, c, printed),
+            None => {
+                let inliers: Vec<Point3<f64>> = pts
+                    .iter()
+                    .filter(|p| keys.signed_distance(p).abs() < params.plane_threshold_mm)
+                    .copied()
+                    .collect();
+                search_layout(left, geometry, layout, &keys, &inliers, params, printed)
+            }
+        };
+        match placed {
+            Ok(pose) => {
+                found = Some((desk, keys, pose));
+                break;
+            }
+            Err(e) => {
+                first_error.get_or_insert(e);
             }
         }
     }
-    let pose = match params.corners {
-        Some(c) => pose_from_corners(&keys, geometry, layout, c, printed)?,
-        None => {
-            let inliers: Vec<Point3<f64>> = pts
-                .iter()
-                .filter(|p| keys.signed_distance(p).abs() < params.plane_threshold_mm)
-                .copied()
-                .collect();
-            search_layout(left, geometry, layout, &keys, &inliers, params, printed)?
-        }
+    let Some((desk, mut keys, pose)) = found else {
+        return Err(first_error.unwrap_or_else(|| fail("no key-top plane".into())));
     };
     // Refit the key plane on the key cells (inset) only, which excludes hands and case.
     let on_keys: Vec<Point3<f64>> = pts

@@ -1,12 +1,12 @@
-//! End to end: the simulator renders a short seeded clip, the recogniser types it, the scorer
+//! End to end: the simulator renders short seeded clips, the recogniser types them, the scorer
 //! compares with the truth.
 //!
-//! Tolerances. The clip is the first 1.7 s of `quickstart` (seed 1): Shift+T, h, e, Space, q —
-//! six presses. On the full 4 s quickstart clip the recogniser measured (2026-12-13) F1 0.966
-//! with one missed press in 15; the assertions allow one missed or extra press here (F1 ≥ 0.9
-//! with six true presses means at most one error) and one wrong character (CER ≤ 0.2 of five). Registration is
-//! checked against the true keyboard pose: the layout's corners within 4 mm (a fifth of a key,
-//! so every key lookup lands in the right key).
+//! Tolerances. `quickstart` (seed 1), 3 s: eleven presses (Shift+T, h, e, Space, q, u, i, c,
+//! k, Space). The recogniser measured (2026-12-13, this code) F1 0.952 on it, missing the `c`
+//! whose fingertip is hidden behind its own knuckle in both views; the assertions allow two
+//! errors (F1 ≥ 0.9) and two wrong characters (CER ≤ 0.2 of ten). Registration is checked
+//! against the true keyboard pose: the layout's corners within 4 mm (a fifth of a key, so
+//! every key lookup lands in the right key).
 
 use nalgebra::{Matrix3, Vector3};
 use stereotype_sim::recording::{self, WriteOptions};
@@ -16,11 +16,19 @@ use stereotype_typing::score::{Truth, score};
 use stereotype_typing::source::{FrameSource, RecordingSource, StereoFrame};
 use stereotype_typing::text::TextBuilder;
 
-#[test]
-fn quickstart_clip_is_typed() {
+struct Run {
+    score: stereotype_typing::score::TypingScore,
+    text: String,
+    truth: String,
+    /// Largest distance of a layout corner from its true position (mm).
+    corner_error_mm: f64,
+}
+
+/// Renders `seconds` of a built-in scenario, types it and scores it.
+fn run_clip(scenario: &str, seconds: f64) -> Run {
     let dir = tempfile::tempdir().unwrap();
-    let mut sc = Scenario::builtin("quickstart").unwrap();
-    sc.seconds = 1.7;
+    let mut sc = Scenario::builtin(scenario).unwrap();
+    sc.seconds = seconds;
     let sim = Simulator::new(&sc, None).unwrap();
     recording::write(&sim, dir.path(), &WriteOptions::default(), &mut |_, _| {}).unwrap();
 
@@ -44,19 +52,7 @@ fn quickstart_clip_is_typed() {
         text.apply(e, &layout);
     }
     let truth = Truth::read(dir.path().join("truth.json")).unwrap();
-    let s = score(&events, text.text(), &truth, 80.0);
-    assert!(
-        s.f1 >= 0.9,
-        "{s:?} typed {:?} truth {:?}",
-        text.text(),
-        truth.text
-    );
-    assert!(
-        s.cer <= 0.2,
-        "{s:?} typed {:?} truth {:?}",
-        text.text(),
-        truth.text
-    );
+    let score = score(&events, text.text(), &truth, 80.0);
 
     // Registration against the true pose (truth.json is in the unrectified left camera).
     let t: serde_json::Value =
@@ -68,17 +64,67 @@ fn quickstart_clip_is_typed() {
     let r1 = rig.rectification.unwrap().r1;
     let pose = rec.registration().unwrap().pose;
     let b = layout.bounds();
-    for (u, v) in [
+    let corner_error_mm = [
         (b.u, b.v),
         (b.u + b.w, b.v),
         (b.u, b.v + b.h),
         (b.u + b.w, b.v + b.h),
-    ] {
+    ]
+    .iter()
+    .map(|&(u, v)| {
         let ours = pose.to_camera(u, v, 0.0).coords;
         let true_p = r1 * (r * Vector3::new(u, v, 0.0) + tt);
-        assert!(
-            (ours - true_p).norm() < 4.0,
-            "corner ({u}, {v}): {ours} vs {true_p}"
-        );
+        (ours - true_p).norm()
+    })
+    .fold(0.0, f64::max);
+    Run {
+        score,
+        text: text.text().to_string(),
+        truth: truth.text,
+        corner_error_mm,
     }
+}
+
+#[test]
+fn quickstart_clip_is_typed() {
+    let r = run_clip("quickstart", 3.0);
+    let s = &r.score;
+    assert!(s.f1 >= 0.9, "{s:?} typed {:?} truth {:?}", r.text, r.truth);
+    assert!(s.cer <= 0.2, "{s:?} typed {:?} truth {:?}", r.text, r.truth);
+    assert!(
+        r.corner_error_mm < 4.0,
+        "corner error {} mm",
+        r.corner_error_mm
+    );
+}
+
+/// `resting-hands`: the fingers that do not type rest on the home row. Before a press needed
+/// a stroke (and while floors were learned at rest) 3 s of it gave 257 false presses per 100
+/// keys, i.e. every resting finger typed. 2 s of it hold five true presses (r, e, s, t,
+/// Space); this code measured all five found and three false presses (the right thumb's
+/// unsteady tip landing on Space, a finger landing on its rest key after a press, one
+/// depth glitch). The assertion holds that: no miss, at most three false presses.
+#[test]
+fn resting_fingers_do_not_type() {
+    let r = run_clip("resting-hands", 2.0);
+    let s = &r.score;
+    assert!(
+        s.predicted - s.matched <= 3 && s.truth == s.matched,
+        "{s:?} typed {:?} truth {:?}",
+        r.text,
+        r.truth
+    );
+}
+
+/// `numpad`: a small keypad seen from 300 mm, half hidden by the typing hand in the first
+/// frame. The key plane must be found among the grey pixels (the hand is as big as the pad)
+/// and the layout placed within 4 mm (a fifth of a key).
+#[test]
+fn numpad_is_registered() {
+    let r = run_clip("numpad", 0.1);
+    assert!(
+        r.corner_error_mm < 4.0,
+        "corner error {} mm",
+        r.corner_error_mm
+    );
 }

@@ -20,6 +20,8 @@ pub struct Args {
 enum What {
     /// Time a stereo matcher on one pair.
     Stereo(StereoArgs),
+    /// Time the typing recogniser on decoded frames.
+    Typing(TypingArgs),
 }
 
 /// Time BM or SGM on one rectified pair: one warm-up, then `--repeat` timed runs with a
@@ -54,7 +56,142 @@ pub struct StereoArgs {
 pub fn run(a: Args) -> anyhow::Result<()> {
     match a.what {
         What::Stereo(s) => stereo(s),
+        What::Typing(t) => typing(t),
     }
+}
+
+/// Time the typing recogniser on frames already decoded into memory, as a live camera would
+/// hand them over: registration (the first frame) is timed on its own, then every later
+/// frame; `--repeat` passes, each with a fresh recogniser, on a `--threads` rayon pool.
+///
+/// Without a recording folder, the `--scenario` (default quickstart) is rendered into a
+/// temporary folder first (not timed) and removed afterwards.
+///
+/// Examples:
+///   stereotype bench typing --threads 2
+///   stereotype bench typing rec/ --repeat 5 --json -
+#[derive(Debug, clap::Args)]
+#[command(verbatim_doc_comment)]
+pub struct TypingArgs {
+    /// A recording folder (DESIGN.md §3) with rig.yaml and layout.json.
+    recording: Option<PathBuf>,
+    /// The scenario rendered when no recording is given.
+    #[arg(long, default_value = "quickstart")]
+    scenario: String,
+    /// Clip length rendered when no recording is given (s).
+    #[arg(long, default_value_t = 2.0)]
+    seconds: f64,
+    /// Timed passes over the frames.
+    #[arg(long, default_value_t = 3)]
+    repeat: usize,
+    /// Threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Machine-readable result (`-` for stdout).
+    #[arg(long)]
+    json: Option<PathBuf>,
+}
+
+fn typing(a: TypingArgs) -> anyhow::Result<()> {
+    use stereotype_typing::recognizer::{Recognizer, RecognizerParams};
+    use stereotype_typing::source::{FrameSource, RecordingSource, StereoFrame};
+
+    let _rendered; // keeps the temporary folder alive until the end
+    let dir = match &a.recording {
+        Some(d) => d.clone(),
+        None => {
+            let mut sc = stereotype_sim::Scenario::resolve(&a.scenario)?;
+            sc.seconds = a.seconds;
+            sc.validate().context("--seconds")?;
+            let tmp = tempfile::tempdir().context("creating a temporary folder")?;
+            let sim = stereotype_sim::Simulator::new(&sc, None)?;
+            let bar = crate::util::progress(sim.frames as u64, "rendering");
+            stereotype_sim::recording::write(
+                &sim,
+                tmp.path(),
+                &stereotype_sim::recording::WriteOptions::default(),
+                &mut |done, _| bar.set_position(done as u64),
+            )?;
+            bar.finish_and_clear();
+            let d = tmp.path().to_path_buf();
+            _rendered = tmp;
+            d
+        }
+    };
+    let (rig_path, layout) =
+        crate::cmd::type_cmd::resolve_rig_layout(&dir.to_string_lossy(), None, None)?;
+    let rig = stereotype_calib::read_rig(&rig_path)
+        .with_context(|| format!("reading the rig {}", rig_path.display()))?;
+    let mut source = RecordingSource::open(&dir)?;
+    let size = source.size();
+    let mut frames = Vec::new();
+    loop {
+        let mut f = StereoFrame::default();
+        if !source.next_frame(&mut f)? {
+            break;
+        }
+        frames.push(f);
+    }
+    if frames.len() < 2 {
+        anyhow::bail!(
+            "{}: {} frame(s); the benchmark needs at least 2",
+            dir.display(),
+            frames.len()
+        );
+    }
+    let threads = a.threads.unwrap_or_else(rayon::current_num_threads).max(1);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
+    let runs = a.repeat.max(1);
+    let (mut per_frame, mut registration, mut events) = (Vec::new(), Vec::new(), 0);
+    pool.install(|| -> anyhow::Result<()> {
+        for _ in 0..runs {
+            let mut rec = Recognizer::new(&rig, size, layout.clone(), RecognizerParams::default())?;
+            let s = Instant::now();
+            rec.process(&frames[0])?;
+            registration.push(s.elapsed().as_secs_f64() * 1e3);
+            events = 0;
+            for f in &frames[1..] {
+                let s = Instant::now();
+                events += rec.process(f)?.len();
+                per_frame.push(s.elapsed().as_secs_f64() * 1e3);
+            }
+        }
+        Ok(())
+    })?;
+    per_frame.sort_by(f64::total_cmp);
+    registration.sort_by(f64::total_cmp);
+    let q = |v: &[f64], p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
+    let (p50, p90, mean) = (
+        q(&per_frame, 0.5),
+        q(&per_frame, 0.9),
+        per_frame.iter().sum::<f64>() / per_frame.len() as f64,
+    );
+    let reg = q(&registration, 0.5);
+    let fps = 1e3 / mean;
+    let mut out = std::io::stdout().lock();
+    writeln!(
+        out,
+        "typing {}x{} {} frames x {runs} passes, threads {threads}: per frame median {p50:.2} ms, p90 {p90:.2} ms, mean {mean:.2} ms = {fps:.0} fps; registration {reg:.0} ms; {events} events per pass",
+        size.width,
+        size.height,
+        frames.len(),
+    )?;
+    if let Some(p) = &a.json {
+        let j = serde_json::json!({
+            "width": size.width, "height": size.height, "frames": frames.len(), "passes": runs,
+            "threads": threads, "frame_median_ms": p50, "frame_p90_ms": p90,
+            "frame_mean_ms": mean, "fps": fps, "registration_ms": reg, "events_per_pass": events,
+        });
+        let text = serde_json::to_string_pretty(&j)?;
+        if p.as_os_str() == "-" {
+            writeln!(out, "{text}")?;
+        } else {
+            std::fs::write(p, text + "\n").with_context(|| format!("writing {}", p.display()))?;
+        }
+    }
+    Ok(())
 }
 
 fn stereo(a: StereoArgs) -> anyhow::Result<()> {

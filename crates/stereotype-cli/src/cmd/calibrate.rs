@@ -451,6 +451,85 @@ fn run_mono(a: MonoArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// A rig calibrated from chessboard pairs already in memory, as `calibrate stereo` does with
+/// its defaults (OpenCV's default flags, intrinsics fixed in the stereo step, alpha 0): each
+/// camera by Zhang's method, the extrinsics, the rectification. Returns the rig and the stereo
+/// RMS (px). Pairs where either view has no board are skipped.
+///
+/// # Errors
+/// No pair with the board in both views, or a calibration that fails.
+pub fn rig_from_pairs(
+    pairs: &[(Image<u8>, Image<u8>)],
+    cols: usize,
+    rows: usize,
+    square_mm: f64,
+) -> anyhow::Result<(Rig, f64)> {
+    let cb = ChessboardParams {
+        cols,
+        rows,
+        ..Default::default()
+    };
+    let obj = chessboard_points(cols, rows, square_mm);
+    let (mut lv, mut rv) = (Vec::new(), Vec::new());
+    for (l, r) in pairs {
+        if let (Ok(a), Ok(b)) = (
+            find_chessboard(&l.view(), &cb)?,
+            find_chessboard(&r.view(), &cb)?,
+        ) {
+            lv.push(View {
+                object: obj.clone(),
+                image: a,
+            });
+            rv.push(View {
+                object: obj.clone(),
+                image: b,
+            });
+        }
+    }
+    let Some((l0, _)) = pairs.first() else {
+        bail!("no chessboard pairs");
+    };
+    if lv.len() < 3 {
+        bail!(
+            "the board was found in both views of {} of {} pairs; calibration needs 3 or more",
+            lv.len(),
+            pairs.len()
+        );
+    }
+    let size = l0.size();
+    let params = MonoCalibParams::default();
+    let lcal = calibrate_mono(&lv, size, &params, None)?;
+    let rcal = calibrate_mono(&rv, size, &params, None)?;
+    let sp = StereoCalibParams {
+        fix_intrinsics: true,
+        intrinsic_flags: params,
+        ..Default::default()
+    };
+    let s = calibrate_stereo(&lv, &rv, &lcal.camera, &rcal.camera, &sp)?;
+    let rect = stereo_rectify(
+        &s.left,
+        &s.right,
+        &s.right_from_left,
+        size,
+        &RectifyParams {
+            alpha: Some(0.0),
+            ..Default::default()
+        },
+    )?;
+    Ok((
+        Rig {
+            left: s.left,
+            right: s.right,
+            right_from_left: s.right_from_left,
+            essential: s.essential,
+            fundamental: s.fundamental,
+            rectification: Some(rect),
+            image_size: size,
+        },
+        s.rms_px,
+    ))
+}
+
 fn run_stereo(a: StereoArgs) -> anyhow::Result<()> {
     let (cols, rows) = parse_board(&a.board.board)?;
     let square = parse_square_mm(&a.board.square)?;

@@ -70,6 +70,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         bar.set_position(done as u64)
     })?;
     bar.finish_and_clear();
+    // The recogniser gets a rig calibrated from rendered chessboard pairs, as a user's would be.
+    let rig_rms = crate::cmd::simulate::write_calibrated_rig(&sim, &rec_dir)?;
     let t_render = t0.elapsed().as_secs_f64();
     let dir_str = rec_dir.to_string_lossy().into_owned();
     let (rig, layout) = resolve_rig_layout(&dir_str, None, None)?;
@@ -92,6 +94,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             events_out: Some(&mut events_file),
             triggers: None,
             live: false,
+            verifier: None,
             max_frames: None,
         },
     )?;
@@ -103,7 +106,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let fps = o.frames as f64 / o.recognizer_s.max(1e-9);
     print_table(&[(sc.name.clone(), s, fps)]);
     println!(
-        "rendered {n} frames in {t_render:.1} s; recogniser {:.1} fps; {:.1} s in total",
+        "rendered {n} frames and calibrated the rig (stereo RMS {rig_rms:.3} px) in {t_render:.1} s; recogniser {:.1} fps; {:.1} s in total",
         fps,
         t0.elapsed().as_secs_f64()
     );

@@ -299,6 +299,10 @@ pub struct Args {
     /// Largest depth kept in the PLY, mm.
     #[arg(long, default_value_t = 1e5)]
     max_depth: f64,
+    /// Match even when the rows of the pair do not correspond (by default the vertical offset
+    /// of matched patches is measured first, and a pair more than 1 px off is refused).
+    #[arg(long)]
+    no_row_check: bool,
     /// Overwrite existing outputs.
     #[arg(long)]
     force: bool,
@@ -374,6 +378,22 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     let l = gray_from_rgb(&left_rgb.view());
     let r = gray_from_rgb(&right_rgb.view());
+    if !a.no_row_check {
+        let mut checker = stereotype_stereo::RowAlignmentChecker::new(Default::default())?;
+        let alignment = checker.measure(&l.view(), &r.view())?;
+        if let Err(e) = alignment.check() {
+            let hint = if a.rig.is_some() {
+                "the rig does not rectify this pair: is it the rig of these cameras, left and right the right way round?"
+            } else {
+                "rectify it first (--rig rig.yaml), or pass --no-row-check to match anyway"
+            };
+            bail!(
+                "{} and {} are not a rectified pair: {e}; {hint}",
+                a.left.display(),
+                a.right.display()
+            );
+        }
+    }
     let nd = a.matcher.ndisp_or(64);
     let mut m = a.matcher.build(nd)?;
     let mut disp = Image::filled(l.width(), l.height(), f32::NAN);

@@ -38,6 +38,8 @@ pub struct Args {
     /// Also write the scores as JSON to this file (`-` for stdout).
     #[arg(long)]
     json: Option<PathBuf>,
+    #[command(flatten)]
+    model: crate::cmd::type_cmd::PressModelArgs,
 }
 
 fn read_events(path: &std::path::Path) -> anyhow::Result<Vec<KeyEvent>> {
@@ -147,11 +149,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                     RunOptions {
                         rig: &rig,
                         layout,
-                        params: RecognizerParams::default(),
+                        params: RecognizerParams {
+                            verifier_threshold: a.model.press_threshold,
+                            ..RecognizerParams::default()
+                        },
                         overlay: None,
                         events_out: None,
                         triggers: None,
                         live: false,
+                        verifier: a.model.load()?,
                         max_frames: None,
                     },
                 );

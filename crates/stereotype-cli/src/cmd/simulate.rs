@@ -12,6 +12,10 @@ use stereotype_sim::{BUILTIN_SCENARIOS, Scenario, Simulator};
 /// right/NNNNNN.png, layout.json and truth.json (true rig and keyboard pose, fingertips in 3D
 /// and in both images per frame, every key press with its timing, the typed text).
 ///
+/// rig.yaml is calibrated, as a user's would be: 20 chessboard pairs are rendered through the
+/// same rig and calibrated as `stereotype calibrate stereo` does; the true rig is only in
+/// truth.json (--true-rig writes the true one instead).
+///
 /// Built-in scenarios: quickstart (640x480, 60 fps, good light, a pangram), dim-light,
 /// fast-typist (90 WPM), resting-hands (fingers rest on the home row: touches that are not
 /// presses), printed-keyboard (a flat paper keyboard), numpad, noisy-webcam (30 fps, strong
@@ -63,6 +67,10 @@ pub struct Args {
     /// List the built-in scenarios and exit.
     #[arg(long)]
     list: bool,
+    /// Write the simulator's true rig as rig.yaml instead of one calibrated from rendered
+    /// chessboard pairs.
+    #[arg(long)]
+    true_rig: bool,
 }
 
 #[derive(Debug, clap::Subcommand)]
@@ -105,6 +113,36 @@ struct CalibArgs {
     /// Write into an existing non-empty folder.
     #[arg(long)]
     force: bool,
+}
+
+/// Replaces `dir/rig.yaml` (the true rig `recording::write` wrote) with one calibrated from
+/// 20 chessboard pairs rendered through the simulator's rig; returns the stereo RMS (px).
+///
+/// # Errors
+/// Rendering or calibration failures, or a file that cannot be written.
+pub fn write_calibrated_rig(sim: &Simulator, dir: &Path) -> anyhow::Result<f64> {
+    let p = stereotype_sim::calibration::CalibrationParams::default();
+    let bar = crate::util::progress(p.views as u64, "calibrating the rig");
+    if !std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let views = sim.render_calibration(&p, &mut |done, _| bar.set_position(done as u64))?;
+    bar.finish_and_clear();
+    let pairs: Vec<_> = views
+        .iter()
+        .map(|v| {
+            (
+                stereotype_core::color::gray_from_rgb(&v.left.view()),
+                stereotype_core::color::gray_from_rgb(&v.right.view()),
+            )
+        })
+        .collect();
+    let (rig, rms) = crate::cmd::calibrate::rig_from_pairs(&pairs, p.cols, p.rows, p.square_mm)
+        .context("calibrating the simulated rig from its chessboard pairs")?;
+    let path = dir.join("rig.yaml");
+    stereotype_calib::files::write_rig(&path, &rig)
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(rms)
 }
 
 fn run_calibration(a: CalibArgs) -> anyhow::Result<()> {
@@ -208,6 +246,14 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         bar.set_position(done as u64)
     })?;
     bar.finish_and_clear();
+    let rig_note = if a.true_rig {
+        "rig.yaml is the true rig".to_string()
+    } else {
+        let rms = write_calibrated_rig(&sim, &out)?;
+        format!(
+            "rig.yaml calibrated from 20 rendered chessboard pairs (stereo RMS {rms:.3} px; the true rig is in truth.json)"
+        )
+    };
     if let Some(p) = &a.preview {
         crate::util::check_output(p, a.force)?;
         let f = a
@@ -227,5 +273,6 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         sim.presses_in_clip().len(),
         sim.typed_text()
     );
+    println!("{rig_note}");
     Ok(())
 }

@@ -23,8 +23,10 @@ enum Sub {
     Press(PressArgs),
 }
 
-/// Train the CNN press verifier (3 conv + pool stages 32/32/64, dense 128, softmax over hover /
-/// rest / press; input grey + height) on a dataset from `stereotype dataset presses`.
+/// Train the CNN press verifier on a dataset from `stereotype dataset presses`: input grey +
+/// height, 3 conv + pool stages, dense, softmax over hover / rest / press. --arch fast (default):
+/// 2x mean downscale, 8/16/32 channels, dense 32 (~0.75 M multiply-adds per patch); --arch
+/// baseline: the original design's 32/32/64, dense 128 at full resolution (~17 M).
 ///
 /// Prints train / validation loss and accuracy per epoch, stops early when the validation loss
 /// has not improved for --patience epochs, keeps the best epoch's weights, and prints the
@@ -58,9 +60,16 @@ pub struct PressArgs {
     /// Seed of the weights, the shuffling and the augmentation.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Train on the patches as stored.
+    /// Train on the patches as stored (same as --augment none).
     #[arg(long)]
     no_augment: bool,
+    /// Augmentation: `mild` (rotation ±10°, shift ±5 %, zoom ±10 %, flip, photometric), `full`
+    /// (the original design's Keras ranges: ±20°, ±20 %, shear 0.2, zoom ±20 %) or `none`.
+    #[arg(long, default_value = "mild", value_parser = ["mild", "full", "none"])]
+    augment: String,
+    /// Network: `fast` (the verifier's default) or `baseline` (the original design's).
+    #[arg(long, default_value = "fast", value_parser = ["fast", "baseline"])]
+    arch: String,
     /// Replace an existing model.
     #[arg(long)]
     force: bool,
@@ -85,16 +94,26 @@ fn press(a: PressArgs) -> anyhow::Result<()> {
     let input = InputSpec {
         patch_size: ds.manifest.patch_size,
         height_gain_per_px: ds.manifest.height_gain_per_px,
+        height_num_disparities: ds.manifest.height_num_disparities,
         ..InputSpec::default()
     };
-    let mut net = PressNet::new(ModelSpec::new(input, ArchSpec::default()), a.seed)?;
+    let arch = if a.arch == "baseline" {
+        ArchSpec::baseline()
+    } else {
+        ArchSpec::fast()
+    };
+    let mut net = PressNet::new(ModelSpec::new(input, arch), a.seed)?;
     let params = TrainParams {
         epochs: a.epochs,
         batch_size: a.batch,
         learning_rate: a.lr,
         patience: a.patience,
         seed: a.seed,
-        augment: (!a.no_augment).then(AugmentParams::default),
+        augment: match (a.no_augment, a.augment.as_str()) {
+            (true, _) | (_, "none") => None,
+            (_, "full") => Some(AugmentParams::default()),
+            _ => Some(AugmentParams::mild()),
+        },
         ..TrainParams::default()
     };
     params.validate()?;
@@ -112,15 +131,19 @@ fn press(a: PressArgs) -> anyhow::Result<()> {
         }
         TrainEvent::Epoch(s) => {
             let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.4}"));
-            bar.println(format!(
-                "epoch {:>3}  train loss {:.4} acc {:.3}  val loss {} acc {}  {:.1}s",
-                s.epoch,
-                s.train_loss,
-                s.train_accuracy,
-                f(s.val_loss),
-                f(s.val_accuracy),
-                s.seconds
-            ));
+            // `suspend` + eprintln, not `bar.println`: the lines must also reach a log file
+            // (the bar hides itself when stderr is not a terminal, and its println with it).
+            bar.suspend(|| {
+                eprintln!(
+                    "epoch {:>3}  train loss {:.4} acc {:.3}  val loss {} acc {}  {:.1}s",
+                    s.epoch,
+                    s.train_loss,
+                    s.train_accuracy,
+                    f(s.val_loss),
+                    f(s.val_accuracy),
+                    s.seconds
+                );
+            });
             bar.reset();
         }
     })?;
@@ -136,6 +159,12 @@ fn press(a: PressArgs) -> anyhow::Result<()> {
         "val_counts": report.val_counts,
         "best_epoch": report.best_epoch,
         "val_accuracy": best.and_then(|b| b.val_accuracy),
+        "confusion": report.confusion,
+        "confusion_set": report.confusion_set,
+        "recordings": ds.manifest.recordings.iter().map(|r| serde_json::json!({
+            "name": r.name, "scenario": r.scenario, "split": r.split,
+        })).collect::<Vec<_>>(),
+        "augment": if a.no_augment { "none" } else { a.augment.as_str() },
         "seed": a.seed,
     });
     net.save(&a.out)

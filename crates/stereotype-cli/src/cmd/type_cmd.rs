@@ -69,6 +69,110 @@ pub struct Args {
     /// No live text on stderr.
     #[arg(long)]
     pub quiet: bool,
+    #[command(flatten)]
+    pub model: PressModelArgs,
+}
+
+/// The learned press verifier (`stereotype-learn`, `models/press/`).
+#[derive(Debug, Clone, clap::Args)]
+pub struct PressModelArgs {
+    /// Ask this CNN press verifier (a model folder: spec.json + model.safetensors) about every
+    /// candidate press; candidates it scores below --press-threshold are not typed.
+    #[arg(long, conflicts_with = "no_press_model")]
+    pub press_model: Option<PathBuf>,
+    /// Geometry only (the default today: the committed model did not help, see
+    /// docs/bench/2026-12-13-typing.md).
+    #[arg(long)]
+    pub no_press_model: bool,
+    /// Press probability below which the verifier vetoes a candidate.
+    #[arg(long, default_value_t = 0.5)]
+    pub press_threshold: f64,
+}
+
+impl PressModelArgs {
+    /// The verifier these flags ask for, loaded.
+    ///
+    /// # Errors
+    /// A model folder that cannot be loaded (with the file and field at fault).
+    pub fn load(&self) -> anyhow::Result<Option<CnnVerifier>> {
+        if self.no_press_model {
+            return Ok(None);
+        }
+        if !(self.press_threshold >= 0.0 && self.press_threshold <= 1.0) {
+            bail!(
+                "--press-threshold {}: expected a probability 0..=1",
+                self.press_threshold
+            );
+        }
+        match &self.press_model {
+            Some(dir) => {
+                let inner = stereotype_learn::PressVerifier::load(dir)
+                    .with_context(|| format!("loading the press model {}", dir.display()))?;
+                Ok(Some(CnnVerifier::new(inner, self.press_threshold)))
+            }
+            None => Ok(None),
+        }
+    }
+}
+
+/// The learned verifier behind the typing crate's [`PressVerifier`] hook: cuts the patch at the
+/// candidate's rectified-left pixel and returns the network's press probability. A candidate it
+/// cannot look at (no images, a point at the border) is left to the geometry (probability 1).
+///
+/// [`PressVerifier`]: stereotype_typing::press::PressVerifier
+pub struct CnnVerifier {
+    inner: stereotype_learn::PressVerifier,
+    left: stereotype_core::Image<u8>,
+    right: stereotype_core::Image<u8>,
+    threshold: f64,
+    /// Candidates scored, vetoed (below the threshold) and not scorable.
+    pub counts: [usize; 3],
+}
+
+impl CnnVerifier {
+    fn new(inner: stereotype_learn::PressVerifier, threshold: f64) -> Self {
+        Self {
+            inner,
+            threshold,
+            left: stereotype_core::Image::new(0, 0),
+            right: stereotype_core::Image::new(0, 0),
+            counts: [0; 3],
+        }
+    }
+}
+
+impl stereotype_typing::press::PressVerifier for CnnVerifier {
+    fn probability(
+        &mut self,
+        c: &stereotype_typing::press::Candidate,
+        view: Option<&stereotype_typing::press::VerifierView<'_>>,
+    ) -> f64 {
+        let Some(v) = view else {
+            self.counts[2] += 1;
+            return 1.0;
+        };
+        // Candidates are rare (a few per second): converting the region per candidate is
+        // cheaper than doing it every frame.
+        self.left = stereotype_core::color::gray_from_rgb(&v.left);
+        self.right = stereotype_core::color::gray_from_rgb(&v.right);
+        let (x, y) = (
+            c.left_px[0] - v.origin[0] as f64,
+            c.left_px[1] - v.origin[1] as f64,
+        );
+        match self.inner.score(self.left.view(), self.right.view(), x, y) {
+            Ok(s) => {
+                self.counts[0] += 1;
+                if f64::from(s.press) < self.threshold {
+                    self.counts[1] += 1;
+                }
+                f64::from(s.press)
+            }
+            Err(_) => {
+                self.counts[2] += 1;
+                1.0
+            }
+        }
+    }
 }
 
 /// What a run produced.
@@ -103,6 +207,8 @@ pub struct RunOptions<'a> {
     pub triggers: Option<Triggers>,
     /// Live text on stderr.
     pub live: bool,
+    /// The learned press verifier, if any (see [`PressModelArgs`]).
+    pub verifier: Option<CnnVerifier>,
     /// Frame limit.
     pub max_frames: Option<usize>,
 }
@@ -148,6 +254,9 @@ pub fn run_recognizer(
     let layout = o.layout.clone();
     let mut rec = Recognizer::new(&rig, source.size(), o.layout, o.params)
         .with_context(|| format!("setting up for the rig {}", o.rig.display()))?;
+    if let Some(v) = o.verifier.take() {
+        rec = rec.with_verifier(Box::new(v));
+    }
     let mut frame = StereoFrame::default();
     let mut text = TextBuilder::default();
     let mut events = Vec::new();
@@ -256,7 +365,10 @@ pub fn resolve_rig_layout(
 /// Runs `stereotype type`.
 pub fn run(a: Args) -> anyhow::Result<()> {
     let (rig, layout) = resolve_rig_layout(&a.input, a.rig.as_deref(), a.layout.as_deref())?;
-    let mut params = RecognizerParams::default();
+    let mut params = RecognizerParams {
+        verifier_threshold: a.model.press_threshold,
+        ..RecognizerParams::default()
+    };
     if let Some(c) = &a.corners {
         params.registration = RegistrationParams {
             corners: Some([(c[0], c[1]), (c[2], c[3]), (c[4], c[5]), (c[6], c[7])]),
@@ -308,6 +420,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             events_out,
             triggers,
             live: !a.quiet,
+            verifier: a.model.load()?,
             max_frames: a.max_frames,
         },
     )?;

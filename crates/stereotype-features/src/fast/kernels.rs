@@ -96,9 +96,15 @@ pub(crate) fn score_row_scalar(rows: &[&[u8]; 7], threshold: u8, out: &mut [u8])
     }
 }
 
-/// AVX2 fast path: 32 pixels per step; candidate lanes (a run of ≥ 9 bright or dark circle
-/// pixels, counted in vector lanes) get their score from [`score_at`], so the output equals
-/// [`score_row_scalar`] exactly.
+/// AVX2 fast path: 32 pixels per step, the score computed in the vector lanes.
+///
+/// With saturating differences `b_k = (p_k − v)⁺` and `d_k = (v − p_k)⁺` (u8), the largest
+/// arc minimum of `b` is `max(a, 0)` where `a` is [`best_arc_min`] of `v − p` negated, and
+/// likewise for `d`, so `m = max(arcmin(b), arcmin(d)) = max(a, b, 0)`. The pixel is a corner
+/// iff `m − 1 ≥ t` (an arc of 9 all brighter than `v + t` means its minimum difference is
+/// `≥ t + 1`), and then its score is `m − 1`, exactly [`score_at`]'s value; `m ≤ 255`
+/// fits a byte. Arc minima use the doubling `min₂ → min₄ → min₈ → min₉` on lane vectors. A
+/// quick test on the four compass pixels skips vectors without candidates.
 ///
 /// # Safety
 /// The CPU must support AVX2 (probed by the caller).
@@ -114,63 +120,117 @@ pub(crate) unsafe fn score_row_avx2(rows: &[&[u8]; 7], threshold: u8, out: &mut 
     for r in rows.iter() {
         debug_assert_eq!(r.len(), w);
     }
-    let bias = _mm256_set1_epi8(-128);
     let tv = _mm256_set1_epi8(threshold as i8);
-    let k9 = _mm256_set1_epi8(8);
+    let one = _mm256_set1_epi8(1);
+    let zero = _mm256_setzero_si256();
+    /// Per-lane maximum over the 16 arcs of 9 of the arc minimum of `x`.
+    #[inline(always)]
+    fn best_arc(x: &[__m256i; 16]) -> __m256i {
+        // SAFETY (of the intrinsics): only reached from the AVX2 function below.
+        unsafe {
+            let mut m2 = [_mm256_setzero_si256(); 16];
+            for i in 0..16 {
+                m2[i] = _mm256_min_epu8(x[i], x[(i + 1) & 15]);
+            }
+            let mut m4 = [_mm256_setzero_si256(); 16];
+            for i in 0..16 {
+                m4[i] = _mm256_min_epu8(m2[i], m2[(i + 2) & 15]);
+            }
+            let mut best = _mm256_setzero_si256();
+            for i in 0..16 {
+                let m8 = _mm256_min_epu8(m4[i], m4[(i + 4) & 15]);
+                best = _mm256_max_epu8(best, _mm256_min_epu8(m8, x[(i + 8) & 15]));
+            }
+            best
+        }
+    }
     let mut x = 3usize;
-    // Loads read columns x-3 ..= x+31+3, so x + 35 <= w.
-    while x + 35 <= w {
+    // Loads read columns x-3 ..= x+31+3, so x + 35 <= w. The last vector is moved left to end
+    // at column w - 4 (it overlaps the previous one and rewrites the same scores) instead of
+    // leaving up to 31 pixels to the scalar tail.
+    loop {
+        if x + 35 > w {
+            if w >= 38 && x < w - 3 {
+                x = w - 35;
+            } else {
+                break;
+            }
+        }
         // SAFETY: every load reads 32 bytes starting at column x + dx with -3 <= dx <= 3, and
-        // x - 3 >= 0 and x + 3 + 32 <= w = row length, so all bytes are inside the row slice.
-        let (bright_any, runs) = unsafe {
+        // x - 3 >= 0 and x + 3 + 32 <= w = row length, so all bytes are inside the row slice;
+        // the store writes out[x .. x + 32] with x + 32 <= w <= out.len() (checked by the
+        // slice `out[..w]` above).
+        unsafe {
             let ld = |r: usize, dx: i32| {
                 _mm256_loadu_si256(rows[r].as_ptr().add((x as i32 + dx) as usize) as *const __m256i)
             };
             let v = ld(3, 0);
-            let hi = _mm256_xor_si256(_mm256_adds_epu8(v, tv), bias);
-            let lo = _mm256_xor_si256(_mm256_subs_epu8(v, tv), bias);
-            let mut b = [_mm256_setzero_si256(); 16];
-            let mut d = [_mm256_setzero_si256(); 16];
-            for (k, &(dx, dy)) in CIRCLE.iter().enumerate() {
-                let p = _mm256_xor_si256(ld((3 + dy) as usize, dx), bias);
-                b[k] = _mm256_cmpgt_epi8(p, hi);
-                d[k] = _mm256_cmpgt_epi8(lo, p);
-            }
+            // Quick reject: an arc of 9 contains one of {0, 8} and one of {4, 12}; a lane
+            // is a candidate when those differences exceed t on one side.
+            let gt_t = |d: __m256i| {
+                // d > t  ⇔  (d − t)⁺ ≠ 0.
+                _mm256_xor_si256(
+                    _mm256_cmpeq_epi8(_mm256_subs_epu8(d, tv), zero),
+                    _mm256_set1_epi8(-1),
+                )
+            };
+            let compass = [0usize, 4, 8, 12].map(|k| {
+                let (dx, dy) = CIRCLE[k];
+                ld((3 + dy) as usize, dx)
+            });
+            let cb = compass.map(|p| gt_t(_mm256_subs_epu8(p, v)));
+            let cd = compass.map(|p| gt_t(_mm256_subs_epu8(v, p)));
             let cand_b =
-                _mm256_and_si256(_mm256_or_si256(b[0], b[8]), _mm256_or_si256(b[4], b[12]));
+                _mm256_and_si256(_mm256_or_si256(cb[0], cb[2]), _mm256_or_si256(cb[1], cb[3]));
             let cand_d =
-                _mm256_and_si256(_mm256_or_si256(d[0], d[8]), _mm256_or_si256(d[4], d[12]));
-            let cand = _mm256_or_si256(cand_b, cand_d);
-            if _mm256_movemask_epi8(cand) == 0 {
-                (false, _mm256_setzero_si256())
-            } else {
-                let mut cb = _mm256_setzero_si256();
-                let mut cd = _mm256_setzero_si256();
-                let mut mb = _mm256_setzero_si256();
-                let mut md = _mm256_setzero_si256();
-                for k in 0..25 {
-                    let bk = b[k & 15];
-                    let dk = d[k & 15];
-                    cb = _mm256_and_si256(_mm256_sub_epi8(cb, bk), bk);
-                    cd = _mm256_and_si256(_mm256_sub_epi8(cd, dk), dk);
-                    mb = _mm256_max_epu8(mb, cb);
-                    md = _mm256_max_epu8(md, cd);
+                _mm256_and_si256(_mm256_or_si256(cd[0], cd[2]), _mm256_or_si256(cd[1], cd[3]));
+            if _mm256_movemask_epi8(_mm256_or_si256(cand_b, cand_d)) != 0 {
+                let mut b = [zero; 16];
+                let mut d = [zero; 16];
+                for (k, &(dx, dy)) in CIRCLE.iter().enumerate() {
+                    let p = ld((3 + dy) as usize, dx);
+                    b[k] = _mm256_subs_epu8(p, v);
+                    d[k] = _mm256_subs_epu8(v, p);
                 }
-                let m = _mm256_max_epu8(mb, md);
-                (true, _mm256_cmpgt_epi8(m, k9))
+                // Second test: an arc of 9 contains one pixel of every opposite pair
+                // (k, k + 8), so a bright corner has b > t on one of each pair. `reject` lanes
+                // have a pair with both ≤ t; when every lane is rejected on one side, that
+                // side's arc minimum is ≤ t everywhere and cannot change the corner decision
+                // or the score (see above), so it is skipped.
+                let le_t = |x: __m256i| _mm256_cmpeq_epi8(_mm256_subs_epu8(x, tv), zero);
+                let (mut rej_b, mut rej_d) = (zero, zero);
+                for k in 0..8 {
+                    rej_b = _mm256_or_si256(rej_b, _mm256_and_si256(le_t(b[k]), le_t(b[k + 8])));
+                    rej_d = _mm256_or_si256(rej_d, _mm256_and_si256(le_t(d[k]), le_t(d[k + 8])));
+                }
+                let any_b = _mm256_movemask_epi8(rej_b) != -1;
+                let any_d = _mm256_movemask_epi8(rej_d) != -1;
+                if any_b || any_d {
+                    let mb = if any_b { best_arc(&b) } else { zero };
+                    let md = if any_d { best_arc(&d) } else { zero };
+                    let m = _mm256_max_epu8(mb, md);
+                    let s = _mm256_subs_epu8(m, one);
+                    // Corner iff s >= t  ⇔  (t − s)⁺ = 0.
+                    let corner = _mm256_cmpeq_epi8(_mm256_subs_epu8(tv, s), zero);
+                    // m = 0 gives s = 0, a corner only at t = 0; score_at requires m − 1 ≥ t
+                    // with m − 1 = −1 there, so exclude m = 0.
+                    let nonzero =
+                        _mm256_xor_si256(_mm256_cmpeq_epi8(m, zero), _mm256_set1_epi8(-1));
+                    let keep = _mm256_and_si256(corner, nonzero);
+                    _mm256_storeu_si256(
+                        out.as_mut_ptr().add(x) as *mut __m256i,
+                        _mm256_and_si256(s, keep),
+                    );
+                }
             }
-        };
-        if bright_any {
-            let mut mask = _mm256_movemask_epi8(runs) as u32;
-            while mask != 0 {
-                let lane = mask.trailing_zeros() as usize;
-                mask &= mask - 1;
-                out[x + lane] = score_at(rows, x + lane, threshold);
-            }
+        }
+        if x == w - 35 {
+            x = w - 3;
+            break;
         }
         x += 32;
     }
-    // Scalar tail.
+    // Scalar tail (images narrower than 38 px).
     let t = i16::from(threshold);
     let (up3, dn3, c) = (rows[0], rows[6], rows[3]);
     while x < w - 3 {
@@ -213,12 +273,25 @@ mod tests {
             if !std::is_x86_feature_detected!("avx2") {
                 return;
             }
-            for seed in 0..4 {
-                let img = stereotype_testkit::textured_gray(101 + seed as usize * 13, 24, seed);
+            let mut imgs: Vec<stereotype_core::Image<u8>> = (0..4)
+                .map(|seed| stereotype_testkit::textured_gray(101 + seed as usize * 13, 24, seed))
+                .collect();
+            // Widths at the edges of the vector / overlapping-tail logic.
+            for (k, w) in [37usize, 38, 39, 66, 67, 68].into_iter().enumerate() {
+                imgs.push(stereotype_testkit::textured_gray(w, 12, 40 + k as u64));
+            }
+            // Saturated contrast (scores up to 254) and isolated spots.
+            imgs.push(stereotype_core::Image::from_fn(77, 20, |x, y| {
+                if (x / 3 + y / 2) % 2 == 0 { 255 } else { 0 }
+            }));
+            imgs.push(stereotype_core::Image::from_fn(70, 16, |x, y| {
+                if x % 9 == 4 && y % 7 == 3 { 255 } else { 0 }
+            }));
+            for (seed, img) in imgs.iter().enumerate() {
                 let w = img.width();
-                for t in [5u8, 20, 60] {
+                for t in [0u8, 1, 5, 20, 60, 200, 254, 255] {
                     for y in 3..img.height() - 3 {
-                        let rows = rows_of(&img, y);
+                        let rows = rows_of(img, y);
                         let mut a = vec![0u8; w];
                         let mut b = vec![1u8; w];
                         score_row_scalar(&rows, t, &mut a);

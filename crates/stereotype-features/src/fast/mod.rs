@@ -13,7 +13,7 @@ pub(crate) mod kernels;
 use std::sync::OnceLock;
 
 use rayon::prelude::*;
-use stereotype_core::{Image, ImageView, Size};
+use stereotype_core::ImageView;
 
 use crate::{FeaturesError, KeyPoint};
 
@@ -73,11 +73,12 @@ fn have_avx2() -> bool {
     })
 }
 
-/// FAST-9 detector owning its score buffer (reused across frames of one size).
+/// FAST-9 detector owning its per-band score buffers (reused across frames).
 #[derive(Debug)]
 pub struct FastDetector {
     params: FastParams,
-    scores: Image<u8>,
+    /// One score buffer per band: the band's rows plus one halo row above and below.
+    bands: Vec<Vec<u8>>,
     kernel: FastKernel,
 }
 
@@ -90,7 +91,7 @@ impl FastDetector {
         params.validate()?;
         Ok(Self {
             params,
-            scores: Image::new(0, 0),
+            bands: Vec::new(),
             kernel: FastKernel::Auto,
         })
     }
@@ -115,28 +116,48 @@ impl FastDetector {
     }
 
     /// [`Self::detect`] into a caller's vector (cleared first).
+    ///
+    /// Each band of [`BAND_ROWS`] rows scores its rows plus one halo row on each side (the
+    /// neighbours non-maximum suppression reads) into its own buffer and suppresses in place,
+    /// so scoring and suppression share one parallel pass and the scores stay in cache. The
+    /// halo rows are scored twice (by both bands), which costs 2/[`BAND_ROWS`] extra work and
+    /// changes nothing: a score depends on the image only.
     pub fn detect_into(&mut self, img: &ImageView<'_, u8>, out: &mut Vec<KeyPoint>) {
         out.clear();
         let (w, h) = (img.width(), img.height());
         if w < 7 || h < 7 {
             return;
         }
-        if self.scores.size() != Size::new(w, h) {
-            self.scores = Image::new(w, h);
-        }
         let t = self.params.threshold;
+        let nonmax = self.params.nonmax;
         let simd = self.kernel == FastKernel::Auto && have_avx2();
-        self.scores
-            .par_row_bands_mut(BAND_ROWS)
-            .for_each(|(y0, mut band)| {
-                for r in 0..band.height() {
-                    let y = y0 + r;
-                    let row = band.row_mut(r);
-                    if y < 3 || y + 3 >= h {
+        let nb = h.div_ceil(BAND_ROWS);
+        if self.bands.len() < nb {
+            self.bands.resize_with(nb, Vec::new);
+        }
+        let bands: Vec<Vec<KeyPoint>> = self.bands[..nb]
+            .par_iter_mut()
+            .enumerate()
+            .map(|(b, buf)| {
+                let mut v = Vec::new();
+                let y_start = (b * BAND_ROWS).max(3);
+                let y_end = ((b + 1) * BAND_ROWS).min(h - 3);
+                if y_start >= y_end {
+                    return v;
+                }
+                // Score rows r0 .. r1 (exclusive); rows outside 3 .. h-3 score 0.
+                let (r0, r1) = (y_start - 1, y_end + 1);
+                // Stale contents are fine: every row is either zeroed here or fully written
+                // by the kernel.
+                buf.resize((r1 - r0) * w, 0);
+                for (i, row) in buf[..(r1 - r0) * w].chunks_exact_mut(w).enumerate() {
+                    let y = r0 + i;
+                    let halo = y < y_start || y >= y_end;
+                    if y < 3 || y + 3 >= h || (halo && !nonmax) {
                         row.fill(0);
                         continue;
                     }
-                    let rows: [&[u8]; 7] = std::array::from_fn(|i| img.row(y + i - 3));
+                    let rows: [&[u8]; 7] = std::array::from_fn(|k| img.row(y + k - 3));
                     #[cfg(target_arch = "x86_64")]
                     if simd {
                         // SAFETY: AVX2 support was probed at runtime (have_avx2).
@@ -146,45 +167,42 @@ impl FastDetector {
                     let _ = simd;
                     kernels::score_row_scalar(&rows, t, row);
                 }
-            });
-        let scores = &self.scores;
-        let nonmax = self.params.nonmax;
-        let nb = h.div_ceil(BAND_ROWS);
-        let bands: Vec<Vec<KeyPoint>> = (0..nb)
-            .into_par_iter()
-            .map(|b| {
-                let mut v = Vec::new();
-                let y_start = (b * BAND_ROWS).max(3);
-                let y_end = ((b + 1) * BAND_ROWS).min(h - 3);
                 for y in y_start..y_end {
-                    let c = scores.row(y);
-                    let (u, d) = (scores.row(y - 1), scores.row(y + 1));
-                    for x in 3..w - 3 {
-                        let s = c[x];
-                        if s == 0 {
+                    let i = y - r0;
+                    let c = &buf[i * w..(i + 1) * w];
+                    let (u, d) = (&buf[(i - 1) * w..i * w], &buf[(i + 1) * w..(i + 2) * w]);
+                    // Corners are sparse: skip all-zero runs of 16 scores at once.
+                    for (ci, chunk) in c[3..w - 3].chunks(16).enumerate() {
+                        if chunk.iter().fold(0u8, |a, &s| a | s) == 0 {
                             continue;
                         }
-                        if nonmax {
-                            let keep = s > c[x - 1]
-                                && s > c[x + 1]
-                                && s > u[x - 1]
-                                && s > u[x]
-                                && s > u[x + 1]
-                                && s > d[x - 1]
-                                && s > d[x]
-                                && s > d[x + 1];
-                            if !keep {
+                        for (j, &s) in chunk.iter().enumerate() {
+                            if s == 0 {
                                 continue;
                             }
+                            let x = 3 + ci * 16 + j;
+                            if nonmax {
+                                let keep = s > c[x - 1]
+                                    && s > c[x + 1]
+                                    && s > u[x - 1]
+                                    && s > u[x]
+                                    && s > u[x + 1]
+                                    && s > d[x - 1]
+                                    && s > d[x]
+                                    && s > d[x + 1];
+                                if !keep {
+                                    continue;
+                                }
+                            }
+                            v.push(KeyPoint {
+                                x: x as f32,
+                                y: y as f32,
+                                size: 7.0,
+                                angle_deg: None,
+                                response: f32::from(s),
+                                octave: 0,
+                            });
                         }
-                        v.push(KeyPoint {
-                            x: x as f32,
-                            y: y as f32,
-                            size: 7.0,
-                            angle_deg: None,
-                            response: f32::from(s),
-                            octave: 0,
-                        });
                     }
                 }
                 v
