@@ -274,3 +274,63 @@ fn simulate_writes_a_calibrated_rig() {
     let rig = stereotype_calib::read_rig(d.path().join("true/rig.yaml")).unwrap();
     assert!((rig.left.fx - fx).abs() < 1e-9, "{} vs {fx}", rig.left.fx);
 }
+
+/// `bench typing` times the recogniser on a recording decoded into memory: on a 0.1 s
+/// quickstart clip (6 frames) it reports the per-frame figures as text and JSON (five timed
+/// frames per pass, registration apart), and a recording of one frame is refused (nothing to
+/// time after registration).
+#[test]
+fn bench_typing_reports_per_frame_times() {
+    let d = tempfile::tempdir().unwrap();
+    let o = stereotype(
+        &[
+            "simulate",
+            "--scenario",
+            "quickstart",
+            "--seconds",
+            "0.1",
+            "--out",
+            "rec",
+            "--true-rig",
+        ],
+        d.path(),
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    let o = stereotype(
+        &[
+            "bench",
+            "typing",
+            "rec",
+            "--repeat",
+            "1",
+            "--threads",
+            "1",
+            "--json",
+            "b.json",
+        ],
+        d.path(),
+    );
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{out}{err}");
+    assert!(
+        out.contains("per frame median") && out.contains("fps"),
+        "{out}"
+    );
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.path().join("b.json")).unwrap()).unwrap();
+    assert_eq!(j["frames"], 6);
+    assert!(j["frame_median_ms"].as_f64().unwrap() > 0.0, "{j}");
+    assert!(j["registration_ms"].as_f64().unwrap() > 0.0, "{j}");
+    // Keep only the first frame.
+    let csv = d.path().join("rec/frames.csv");
+    let first: Vec<String> = std::fs::read_to_string(&csv)
+        .unwrap()
+        .lines()
+        .take(2)
+        .map(str::to_string)
+        .collect();
+    std::fs::write(&csv, first.join("\n") + "\n").unwrap();
+    let o = stereotype(&["bench", "typing", "rec", "--repeat", "1"], d.path());
+    assert!(!o.status.success());
+    assert!(text(&o).1.contains("at least 2"), "{:?}", text(&o));
+}
