@@ -10,8 +10,8 @@ use stereotype_calib::files::{Rig, camera_to_yaml, write_rig};
 use stereotype_calib::rectify::rectify_point;
 use stereotype_calib::{
     Camera, ChessboardParams, DistortionModel, MonoCalibParams, MonoCalibration, RectifyParams,
-    StereoCalibParams, View, calibrate_mono, calibrate_stereo, chessboard_points, find_chessboard,
-    stereo_rectify,
+    StereoCalibParams, StereoCalibration, View, calibrate_mono, calibrate_stereo,
+    chessboard_points, find_chessboard, stereo_rectify,
 };
 use stereotype_core::{Image, Rgb8, Size, draw};
 
@@ -506,28 +506,31 @@ pub fn rig_from_pairs(
         ..Default::default()
     };
     let s = calibrate_stereo(&lv, &rv, &lcal.camera, &rcal.camera, &sp)?;
+    Ok((rectified_rig(&s, size, 0.0)?, s.rms_px))
+}
+
+/// The rig file's content for a stereo calibration: cameras, extrinsics, E, F and the
+/// rectification `stereo_rectify` computes with `alpha`.
+fn rectified_rig(s: &StereoCalibration, size: Size, alpha: f64) -> anyhow::Result<Rig> {
     let rect = stereo_rectify(
         &s.left,
         &s.right,
         &s.right_from_left,
         size,
         &RectifyParams {
-            alpha: Some(0.0),
+            alpha: Some(alpha),
             ..Default::default()
         },
     )?;
-    Ok((
-        Rig {
-            left: s.left,
-            right: s.right,
-            right_from_left: s.right_from_left,
-            essential: s.essential,
-            fundamental: s.fundamental,
-            rectification: Some(rect),
-            image_size: size,
-        },
-        s.rms_px,
-    ))
+    Ok(Rig {
+        left: s.left,
+        right: s.right,
+        right_from_left: s.right_from_left,
+        essential: s.essential,
+        fundamental: s.fundamental,
+        rectification: Some(rect),
+        image_size: size,
+    })
 }
 
 fn run_stereo(a: StereoArgs) -> anyhow::Result<()> {
@@ -600,16 +603,8 @@ fn run_stereo(a: StereoArgs) -> anyhow::Result<()> {
     };
     let s = calibrate_stereo(&lv, &rv, &lcal.camera, &rcal.camera, &sp)?;
     let size = ld[0].size;
-    let rect = stereo_rectify(
-        &s.left,
-        &s.right,
-        &s.right_from_left,
-        size,
-        &RectifyParams {
-            alpha: Some(a.alpha),
-            ..Default::default()
-        },
-    )?;
+    let rig = rectified_rig(&s, size, a.alpha)?;
+    let rect = rig.rectification.as_ref().context("rectification")?;
     let mut dy = Vec::new();
     for (l, r) in lv.iter().zip(&rv) {
         for (p, q) in l.image.iter().zip(&r.image) {
@@ -669,18 +664,7 @@ fn run_stereo(a: StereoArgs) -> anyhow::Result<()> {
         out,
         "rectified epipolar |dy|: median {med:.4} px, max {max:.4} px"
     )?;
-    write_rig(
-        &a.out,
-        &Rig {
-            left: s.left,
-            right: s.right,
-            right_from_left: s.right_from_left,
-            essential: s.essential,
-            fundamental: s.fundamental,
-            rectification: Some(rect),
-            image_size: size,
-        },
-    )?;
+    write_rig(&a.out, &rig)?;
     writeln!(out, "wrote {}", a.out.display())?;
     if let Some(j) = &a.board.json {
         let l_rows = per_view_table(&mut std::io::sink(), &ld, &li, &lcal)?;
