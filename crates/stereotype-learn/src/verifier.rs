@@ -165,6 +165,20 @@ impl PressVerifier {
         })
     }
 
+    /// Cuts the patches at several points of one rectified pair (one stereo window covers
+    /// them all), as [`PressVerifier::cut`] does for one.
+    ///
+    /// # Errors
+    /// As [`PatchCutter::cut`].
+    pub fn cut_many(
+        &mut self,
+        left: ImageView<'_, u8>,
+        right: ImageView<'_, u8>,
+        points: &[(f64, f64)],
+    ) -> Result<Vec<Patch>, LearnError> {
+        self.cutter.cut(&left, &right, points)
+    }
+
     /// Cuts the patch [`Self::score`] would score (for previews and tests).
     ///
     /// # Errors

@@ -12,6 +12,9 @@
 //! - [`text`]: text from key events, with Shift, Caps Lock and Backspace.
 //! - [`trigger`]: user rules (key, chord or text pattern → action) read from TOML.
 //! - [`score`]: DESIGN.md §4 typing metrics against a simulator's `truth.json`.
+//! - [`session`]: the guided session — prompt → key strokes, alignment of typed presses with
+//!   them, the press detector's input recorded and replayed to refit its thresholds.
+//! - [`profile`]: the user profile a guided session saves and later runs load.
 //!
 //! # Example
 //! ```
@@ -45,10 +48,12 @@ pub mod event;
 pub mod keys;
 pub mod overlay;
 pub mod press;
+pub mod profile;
 pub mod recognizer;
 pub mod rectify;
 pub mod register;
 pub mod score;
+pub mod session;
 pub mod source;
 pub mod text;
 pub mod tips;

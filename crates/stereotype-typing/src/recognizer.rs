@@ -18,6 +18,7 @@ use crate::TypingError;
 use crate::adapt::{AdaptParams, HeightReference};
 use crate::event::KeyEvent;
 use crate::press::{PressDetector, PressParams, PressVerifier, TipSample, VerifierView};
+use crate::profile::PressThresholds;
 use crate::rectify::StereoRectifier;
 use crate::register::{KeyboardPose, Registration, RegistrationParams, register_keyboard};
 use crate::source::StereoFrame;
@@ -39,6 +40,9 @@ pub struct RecognizerParams {
     pub travel_mm: f64,
     /// Press detection; `None` picks mechanical or printed from the registration.
     pub press: Option<PressParams>,
+    /// A user profile's thresholds ([`crate::profile`]), applied when `press` is `None` and
+    /// the registered keyboard is of their kind.
+    pub thresholds: Option<PressThresholds>,
     /// Height above the keys the rectified region covers (mm; 0 = default 60).
     pub roi_height_mm: f64,
     /// Probability below which a verifier (see [`Recognizer::with_verifier`]) vetoes a
@@ -146,6 +150,19 @@ impl Recognizer {
         &self.left
     }
 
+    /// The last frame's rectified right image (the same region as
+    /// [`Recognizer::rectified_left`]).
+    #[must_use]
+    pub fn rectified_right(&self) -> &Image<Rgb8> {
+        &self.right
+    }
+
+    /// The press detector's parameters, once the keyboard is registered.
+    #[must_use]
+    pub fn press_params(&self) -> Option<&PressParams> {
+        self.press.as_ref().map(PressDetector::params)
+    }
+
     /// What the last frame produced.
     #[must_use]
     pub fn report(&self) -> &FrameReport {
@@ -217,8 +234,17 @@ impl Recognizer {
             )?;
             let press = match self.params.press {
                 Some(p) => p,
-                None if reg.pose.printed => PressParams::printed(),
-                None => PressParams::default(),
+                None => {
+                    let base = if reg.pose.printed {
+                        PressParams::printed()
+                    } else {
+                        PressParams::default()
+                    };
+                    match self.params.thresholds {
+                        Some(t) if t.printed() == reg.pose.printed => t.apply(&base),
+                        _ => base,
+                    }
+                }
             };
             let mut detector = PressDetector::new(press)?;
             if let Some(v) = self.verifier.take() {

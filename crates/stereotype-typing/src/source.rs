@@ -169,7 +169,7 @@ fn open_v4l2(spec: &str, devices: &str) -> Result<Box<dyn FrameSource>, TypingEr
     Err(TypingError::FeatureDisabled {
         input: spec.to_string(),
         feature: "v4l2",
-        hint: "rebuild with `cargo build --release --features stereotype-typing/v4l2`, or record \
+        hint: "rebuild with `cargo build --release --features v4l2` (needs libclang), or record \
                the camera to a video and pass the file",
     })
 }

@@ -96,6 +96,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             live: false,
             verifier: None,
             max_frames: None,
+            on_frame: None,
         },
     )?;
     drop(events_file);

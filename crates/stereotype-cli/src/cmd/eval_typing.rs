@@ -40,6 +40,10 @@ pub struct Args {
     json: Option<PathBuf>,
     #[command(flatten)]
     model: crate::cmd::type_cmd::PressModelArgs,
+    /// Run with the user profile in DIR (`stereotype type --learn DIR`): its thresholds and,
+    /// when enabled, its press verifier.
+    #[arg(long, value_name = "DIR", conflicts_with = "events")]
+    profile: Option<PathBuf>,
 }
 
 fn read_events(path: &std::path::Path) -> anyhow::Result<Vec<KeyEvent>> {
@@ -144,21 +148,31 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 let d = dir.to_string_lossy().into_owned();
                 let (rig, layout) = resolve_rig_layout(&d, None, None)?;
                 let mut source = RecordingSource::open(dir)?;
+                let (profile, profile_verifier) =
+                    crate::cmd::type_cmd::load_profile(a.profile.as_deref(), &a.model, &layout)?;
+                let verifier = match &profile_verifier {
+                    Some((d, thr)) => Some(crate::cmd::type_cmd::load_verifier(d, *thr)?),
+                    None => a.model.load()?,
+                };
                 let run = run_recognizer(
                     &mut source,
                     RunOptions {
                         rig: &rig,
                         layout,
                         params: RecognizerParams {
-                            verifier_threshold: a.model.press_threshold,
+                            verifier_threshold: profile_verifier
+                                .as_ref()
+                                .map_or(a.model.press_threshold, |v| v.1),
+                            thresholds: profile.map(|p| p.press),
                             ..RecognizerParams::default()
                         },
                         overlay: None,
                         events_out: None,
                         triggers: None,
                         live: false,
-                        verifier: a.model.load()?,
+                        verifier,
                         max_frames: None,
+                        on_frame: None,
                     },
                 );
                 match run {

@@ -14,6 +14,7 @@ pub mod find_object;
 pub mod hands;
 pub mod info;
 pub mod layout;
+pub mod learn_session;
 pub mod match_cmd;
 pub mod rectify;
 pub mod simulate;

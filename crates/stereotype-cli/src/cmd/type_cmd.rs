@@ -15,6 +15,7 @@ use stereotype_typing::text::TextBuilder;
 use stereotype_typing::trigger::{Action, Triggers};
 use stereotype_typing::{EventKind, KeyEvent};
 
+use crate::cmd::learn_session::{self, Collector, FinishInputs, LearnArgs};
 use crate::util::check_output;
 
 /// Turn what your fingers do on a keyboard (real or printed) into key events and text.
@@ -71,6 +72,8 @@ pub struct Args {
     pub quiet: bool,
     #[command(flatten)]
     pub model: PressModelArgs,
+    #[command(flatten)]
+    pub learn: LearnArgs,
 }
 
 /// The learned press verifier (`stereotype-learn`, `models/press/`).
@@ -189,7 +192,13 @@ pub struct Outcome {
     pub total_s: f64,
     /// The last overlay written, if any.
     pub last_overlay: Option<PathBuf>,
+    /// The press detector's parameters (once the keyboard was registered).
+    pub press: Option<stereotype_typing::press::PressParams>,
 }
+
+/// Called after every frame with the recogniser, the frame and its new events.
+pub type FrameHook<'a> =
+    &'a mut dyn FnMut(&Recognizer, &StereoFrame, &[KeyEvent]) -> anyhow::Result<()>;
 
 /// Options of [`run_recognizer`] beyond the input.
 pub struct RunOptions<'a> {
@@ -211,6 +220,8 @@ pub struct RunOptions<'a> {
     pub verifier: Option<CnnVerifier>,
     /// Frame limit.
     pub max_frames: Option<usize>,
+    /// Called after every frame (the guided session's collector).
+    pub on_frame: Option<FrameHook<'a>>,
 }
 
 fn fire(triggers: &Triggers, idx: usize, e: &KeyEvent) -> anyhow::Result<()> {
@@ -279,6 +290,9 @@ pub fn run_recognizer(
             .to_vec();
         rec_s += t0.elapsed().as_secs_f64();
         frames += 1;
+        if let Some(hook) = o.on_frame.as_mut() {
+            hook(&rec, &frame, &new)?;
+        }
         for e in &new {
             let changed = text.apply(e, &layout);
             match e.kind {
@@ -330,7 +344,50 @@ pub fn run_recognizer(
         recognizer_s: rec_s,
         total_s: t_all.elapsed().as_secs_f64(),
         last_overlay,
+        press: rec.press_params().copied(),
     })
+}
+
+/// The profile `--profile` names (checked against the layout), and its verifier folder and
+/// threshold when the profile enables one and no `--press-model` / `--no-press-model` overrides
+/// it.
+///
+/// # Errors
+/// A profile that cannot be read.
+pub fn load_profile(
+    profile: Option<&Path>,
+    model: &PressModelArgs,
+    layout: &Layout,
+) -> anyhow::Result<(
+    Option<stereotype_typing::profile::UserProfile>,
+    Option<(PathBuf, f64)>,
+)> {
+    let Some(dir) = profile else {
+        return Ok((None, None));
+    };
+    let p = stereotype_typing::profile::UserProfile::load(dir)
+        .with_context(|| format!("loading the profile {}", dir.display()))?;
+    if p.layout != layout.name {
+        eprintln!(
+            "warning: the profile {} was learned on layout {}, this run types on {}",
+            dir.display(),
+            p.layout,
+            layout.name
+        );
+    }
+    let explicit = model.press_model.is_some() || model.no_press_model;
+    let verifier = if explicit { None } else { p.verifier_dir(dir) };
+    Ok((Some(p), verifier))
+}
+
+/// A CNN verifier from a model folder with a threshold.
+///
+/// # Errors
+/// The model cannot be loaded.
+pub fn load_verifier(dir: &Path, threshold: f64) -> anyhow::Result<CnnVerifier> {
+    let inner = stereotype_learn::PressVerifier::load(dir)
+        .with_context(|| format!("loading the press model {}", dir.display()))?;
+    Ok(CnnVerifier::new(inner, threshold))
 }
 
 /// The rig and layout for an input: explicit flags, else the recording folder's files.
@@ -369,6 +426,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         verifier_threshold: a.model.press_threshold,
         ..RecognizerParams::default()
     };
+    let (profile, profile_verifier) = load_profile(a.learn.profile.as_deref(), &a.model, &layout)?;
+    if let Some(p) = &profile {
+        params.thresholds = Some(p.press);
+    }
+    if let Some((_, thr)) = &profile_verifier {
+        params.verifier_threshold = *thr;
+    }
     if let Some(c) = &a.corners {
         params.registration = RegistrationParams {
             corners: Some([(c[0], c[1]), (c[2], c[3]), (c[4], c[5]), (c[6], c[7])]),
@@ -409,6 +473,34 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
+    // The guided session: check the profile folder and the prompt before any frame is read.
+    let session = match &a.learn.learn {
+        Some(dir) => {
+            if dir.exists() && std::fs::read_dir(dir)?.next().is_some() && !a.force {
+                bail!(
+                    "{} is not empty; pass --force to replace the profile in it",
+                    dir.display()
+                );
+            }
+            let prompt = a.learn.prompt()?;
+            stereotype_typing::session::prompt_keys(&prompt, &layout)?;
+            eprintln!("guided session: please type\n\n    {prompt}\n");
+            let cutter =
+                learn_session::cutter_for(a.model.press_model.as_deref(), a.learn.learn_epochs)?;
+            Some((dir.clone(), prompt, Collector::new(cutter, 6)))
+        }
+        None => None,
+    };
+    let verifier = match profile_verifier {
+        Some((dir, thr)) => Some(load_verifier(&dir, thr)?),
+        None => a.model.load()?,
+    };
+    let layout_kept = layout.clone();
+    let mut session = session;
+    let mut hook = |rec: &Recognizer, f: &StereoFrame, new: &[KeyEvent]| match session.as_mut() {
+        Some((_, _, c)) => c.on_frame(rec, f, new),
+        None => Ok(()),
+    };
     let mut source = open_input(&a.input)?;
     let out = run_recognizer(
         source.as_mut(),
@@ -420,10 +512,62 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             events_out,
             triggers,
             live: !a.quiet,
-            verifier: a.model.load()?,
+            verifier,
             max_frames: a.max_frames,
+            on_frame: Some(&mut hook),
         },
     )?;
+    if let (Some(p), Some(used)) = (&profile, out.press) {
+        if p.press.printed()
+            != matches!(
+                used.keyboard,
+                stereotype_typing::press::KeyboardKind::Printed { .. }
+            )
+        {
+            eprintln!(
+                "warning: the profile's thresholds are for a {} keyboard, this one registered as {}; they were not used",
+                if p.press.printed() {
+                    "printed"
+                } else {
+                    "mechanical"
+                },
+                if p.press.printed() {
+                    "mechanical"
+                } else {
+                    "printed"
+                },
+            );
+        }
+    }
+    if let Some((dir, prompt, collector)) = session {
+        let base = out
+            .press
+            .context("the guided session ended before the keyboard was registered")?;
+        let p = learn_session::finish(
+            collector,
+            FinishInputs {
+                dir: &dir,
+                prompt: &prompt,
+                layout: &layout_kept,
+                events: &out.events,
+                frames: out.frames,
+                base,
+                press_model: a.model.press_model.as_deref(),
+                epochs: a.learn.learn_epochs,
+            },
+        )?;
+        eprintln!(
+            "profile saved: {} (key errors {} → {} with the refitted thresholds{})",
+            dir.join(stereotype_typing::profile::PROFILE_FILE).display(),
+            p.session.errors_before,
+            p.session.errors_after,
+            match &p.verifier {
+                Some(v) if v.enabled => format!("; verifier used at {:.1}", v.threshold),
+                Some(_) => "; verifier not used".to_string(),
+                None => String::new(),
+            }
+        );
+    }
     let presses = out
         .events
         .iter()

@@ -136,7 +136,13 @@ impl Camera {
                 out.copy_from_slice(src);
             }
         }
-        Ok(meta.timestamp.sec as i64 * 1_000_000_000 + meta.timestamp.usec as i64 * 1000)
+        // `time_t` and `suseconds_t` are i64 on 64-bit Linux and i32 on 32-bit targets.
+        #[allow(clippy::useless_conversion)]
+        let (sec, usec) = (
+            i64::from(meta.timestamp.sec),
+            i64::from(meta.timestamp.usec),
+        );
+        Ok(sec * 1_000_000_000 + usec * 1000)
     }
 }
 
