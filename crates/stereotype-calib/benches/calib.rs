@@ -73,6 +73,34 @@ fn chessboard(c: &mut Criterion) {
     c.bench_function("find_chessboard_left01_640x480", |b| {
         b.iter(|| find_chessboard(&img.view(), &p).unwrap().unwrap())
     });
+    // Detection only: what cv2.findChessboardCorners does (tools/opencv_chessboard_bench.py).
+    let detect = ChessboardParams { subpix: None, ..p };
+    c.bench_function("find_chessboard_detect_left01_640x480", |b| {
+        b.iter(|| find_chessboard(&img.view(), &detect).unwrap().unwrap())
+    });
+    // The same in thread CPU time (robust to a loaded machine: time spent preempted is not
+    // counted); compare with the CPU figure of scripts/bench-calib.sh's OpenCV run.
+    if thread_cpu_ns().is_some() {
+        c.bench_function("find_chessboard_detect_left01_640x480_cpu", |b| {
+            b.iter_custom(|iters| {
+                let t0 = thread_cpu_ns().unwrap_or(0);
+                for _ in 0..iters {
+                    std::hint::black_box(find_chessboard(&img.view(), &detect).unwrap().unwrap());
+                }
+                std::time::Duration::from_nanos(thread_cpu_ns().unwrap_or(0).saturating_sub(t0))
+            })
+        });
+    }
+}
+
+/// This thread's CPU time in ns (`/proc/thread-self/schedstat`, Linux), `None` elsewhere.
+fn thread_cpu_ns() -> Option<u64> {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
 }
 
 criterion_group! {

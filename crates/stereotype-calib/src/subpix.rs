@@ -100,6 +100,7 @@ pub(crate) fn sample(img: &ImageView<'_, u8>, x: f64, y: f64) -> f64 {
 /// c.y + i − hw − 1)`, bilinear with replicated border. Every sample shares `c`'s sub-pixel
 /// fraction, so inside the image the weights are computed once (as `getRectSubPix`); near the
 /// border each sample goes through [`sample`].
+#[inline(always)]
 fn fill_patch(img: &ImageView<'_, u8>, c: Point2<f64>, hw: isize, side: usize, patch: &mut [f64]) {
     let (fx, fy) = (floor(c.x), floor(c.y));
     let (ax, ay) = (c.x - fx, c.y - fy);
@@ -140,6 +141,35 @@ pub fn corner_subpix(
     corners: &mut [Point2<f64>],
     params: &SubPixParams,
 ) -> Result<(), CalibError> {
+    #[cfg(target_arch = "x86_64")]
+    if is_x86_feature_detected!("avx2") {
+        // SAFETY: AVX2 was detected just above.
+        return unsafe { corner_subpix_avx2(img, corners, params) };
+    }
+    corner_subpix_impl(img, corners, params)
+}
+
+/// [`corner_subpix_impl`] compiled for AVX2 (no FMA contraction and no reassociation, so the
+/// results are bit-identical to the baseline build).
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn corner_subpix_avx2(
+    img: &ImageView<'_, u8>,
+    corners: &mut [Point2<f64>],
+    params: &SubPixParams,
+) -> Result<(), CalibError> {
+    corner_subpix_impl(img, corners, params)
+}
+
+#[inline(always)]
+fn corner_subpix_impl(
+    img: &ImageView<'_, u8>,
+    corners: &mut [Point2<f64>],
+    params: &SubPixParams,
+) -> Result<(), CalibError> {
     params.validate()?;
     if img.width() == 0 || img.height() == 0 {
         return Err(CalibError::InvalidParam {
@@ -156,6 +186,8 @@ pub fn corner_subpix(
             (-x * x).exp()
         })
         .collect();
+    // The 2-D Gaussian weights, mask1[i]·mask1[j] (the same products, computed once).
+    let mask: Vec<f64> = (0..n * n).map(|k| mask1[k / n] * mask1[k % n]).collect();
     let side = n + 2;
     let mut patch = vec![0.0f64; side * side];
     let eps2 = params.epsilon_px * params.epsilon_px;
@@ -173,7 +205,7 @@ pub fn corner_subpix(
                 let py = i as f64 - hw as f64;
                 for j in 0..n {
                     let px = j as f64 - hw as f64;
-                    let m = mask1[i] * mask1[j];
+                    let m = mask[i * n + j];
                     let tgx = patch[(i + 1) * side + j + 2] - patch[(i + 1) * side + j];
                     let tgy = patch[(i + 2) * side + j + 1] - patch[i * side + j + 1];
                     let gxx = tgx * tgx * m;

@@ -4,11 +4,13 @@
 //!   bar) of the reference made by OpenCV's classic recipe with SIFT (`fixtures/find_object_opencv.py`,
 //!   hand-checked: the outline sits on the box's edges) at every corner; on a scene without the
 //!   box (graf1.png) the answer must be "not found".
-//! - match graf1 → graf3: the estimated H must map the four image corners within 8 px of the
-//!   published ground truth `H1to3p.xml`. The issue asks for 2 px; neither OpenCV (its ORB +
-//!   `findHomography(RANSAC, 3)`: 3.2 px worst corner) nor our pipeline reaches that on this
-//!   pair, whose matches have ≈ 1–2 px RMS error under the truth (extrapolation to the corners
-//!   amplifies it). 8 px is our measured 7.4 px plus margin: a regression guard, not the target.
+//! - match graf1 → graf3: the estimated H must map the four image corners within 2 px (the
+//!   issue's bar) of the published ground truth `H1to3p.xml`. RANSAC on ORB keypoints alone
+//!   does not reach it (ours 7.5 px, OpenCV's ORB + `findHomography(RANSAC, 3)` 3.2 px: the
+//!   keypoints of coarse pyramid levels are off by 1–2 px and the corners extrapolate that);
+//!   the default refinement (guided matching, then patch alignment to sub-pixel through the
+//!   homography and a refit) does. `--no-refine` must give RANSAC's model unchanged, which
+//!   stays worse than the refined one.
 
 use std::path::Path;
 use std::process::Command;
@@ -100,9 +102,13 @@ fn match_graf_homography_near_ground_truth() {
     let r: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("parse");
     assert!(r["inliers"].as_u64().unwrap_or(0) >= 150, "{r}");
-    let h: Vec<f64> = (0..9)
-        .map(|i| r["H"][i / 3][i % 3].as_f64().unwrap_or(f64::NAN))
-        .collect();
+    assert!(r["refined_matches"].as_u64().unwrap_or(0) >= 100, "{r}");
+    let matrix = |key: &str| -> Vec<f64> {
+        (0..9)
+            .map(|i| r[key][i / 3][i % 3].as_f64().unwrap_or(f64::NAN))
+            .collect()
+    };
+    let (h, h_ransac) = (matrix("H"), matrix("H_ransac"));
     let gt = [
         7.6285898e-01,
         -2.9922929e-01,
@@ -121,13 +127,40 @@ fn match_graf_homography_near_ground_truth() {
             (m[3] * x + m[4] * y + m[5]) / w,
         )
     };
-    let mut worst = 0.0f64;
-    for (x, y) in [(0.0, 0.0), (799.0, 0.0), (799.0, 639.0), (0.0, 639.0)] {
-        let (a, b) = (map(&h, x, y), map(&gt, x, y));
-        worst = worst.max((a.0 - b.0).hypot(a.1 - b.1));
-    }
-    eprintln!("worst corner error vs H1to3p: {worst:.2} px");
-    assert!(worst <= 8.0, "worst corner {worst}");
+    let worst = |m: &[f64]| {
+        [(0.0, 0.0), (799.0, 0.0), (799.0, 639.0), (0.0, 639.0)]
+            .iter()
+            .map(|&(x, y)| {
+                let (a, b) = (map(m, x, y), map(&gt, x, y));
+                (a.0 - b.0).hypot(a.1 - b.1)
+            })
+            .fold(0.0f64, f64::max)
+    };
+    let (refined, ransac) = (worst(&h), worst(&h_ransac));
+    eprintln!("worst corner error vs H1to3p: {refined:.2} px refined, {ransac:.2} px RANSAC");
+    assert!(refined <= 2.0, "worst corner {refined}");
+    assert!(refined < ransac, "{refined} vs {ransac}");
+
+    // --no-refine: RANSAC's model, the same as H_ransac above (same seed).
+    let json2 = tmp.path().join("m2.json");
+    let o = run(&[
+        "match",
+        &p("graf1.png"),
+        &p("graf3.png"),
+        "--no-refine",
+        "--out",
+        tmp.path().join("m2.png").to_str().expect("path"),
+        "--json",
+        json2.to_str().expect("path"),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r2: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json2).expect("json")).expect("parse");
+    assert!(
+        r2["H_ransac"].is_null() && r2["refined_matches"].is_null(),
+        "{r2}"
+    );
+    assert_eq!(r2["H"], r["H_ransac"]);
 }
 
 /// find-object with `--camera` / `--size-mm` reports `cam_from_template` by PnP on the

@@ -8,7 +8,8 @@
 //! - [`error`] holds [`GeomError`].
 //! - `rotation`: Rodrigues / so(3) exp and log with Jacobians.
 //! - `pose`: rigid `Pose` (compose, inverse, transform).
-//! - `homography`: normalised DLT and nonlinear refinement.
+//! - `homography`: normalised DLT and nonlinear refinement; `homography_subpixel`: sub-pixel
+//!   correspondences by patch alignment through a homography, and the homography refitted on them.
 //! - `lm`: a generic dense Levenberg–Marquardt solver.
 //!
 //! - `essential`: five-point essential matrix, robust `find_essential`, `recover_pose`.
@@ -22,6 +23,7 @@ pub mod essential;
 pub mod fundamental;
 pub mod homography;
 mod homography_fast;
+pub mod homography_subpixel;
 pub mod lm;
 pub mod plane;
 pub mod pnp;

@@ -16,7 +16,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .unwrap_or_else(|| "quickstart".into());
     let n: usize = std::env::args().nth(2).map_or(Ok(10), |s| s.parse())?;
     let sc = stereotype_sim::Scenario::resolve(&name)?;
+    let t0 = std::time::Instant::now();
     let sim = stereotype_sim::Simulator::new(&sc, None)?;
+    // Set-up includes the per-rig ray tables (one undistortion per sample).
+    println!("set-up {:.1} ms", t0.elapsed().as_secs_f64() * 1e3);
     let (t, c) = (std::time::Instant::now(), cpu_s());
     // FNV-1a over every rendered byte: the same number before and after a renderer change
     // shows the output is bit-identical.

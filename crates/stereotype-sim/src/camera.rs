@@ -1,9 +1,15 @@
-//! The simulator's own pinhole camera with Brown–Conrady distortion (OpenCV's 5-coefficient
-//! model `k1 k2 p1 p2 k3`), the stereo rig and its Bouguet rectification. This is a small
-//! internal model until `stereotype-calib`'s is used; the conventions are OpenCV's, so the
-//! numbers in `rig.yaml` mean what `cv2` expects.
+//! The simulator's serialisable camera (pinhole + Brown–Conrady `k1 k2 p1 p2 k3`, the fields
+//! written to `truth.json` and `rig.yaml`), the stereo rig and its rectification.
+//!
+//! The lens model itself is `stereotype-calib`'s: [`Camera::project`] and
+//! [`Camera::unproject`] delegate to [`stereotype_calib::Camera`] built from the fields
+//! ([`Camera::to_calib`]), so the truth is rendered through exactly the model that calibration
+//! estimates, in OpenCV's conventions. [`Rig::rectify`] is Bouguet's construction, whose
+//! rotations equal calib's `stereo_rectify` (tested).
 
+use nalgebra::{Point2, Vector3};
 use serde::Serialize;
+use stereotype_calib::camera::{Camera as CalibCamera, DistortionModel};
 
 use crate::math::{M3, Pose, V3, v3};
 
@@ -27,57 +33,52 @@ pub struct Camera {
 }
 
 impl Camera {
-    /// Distorts normalised coordinates `(x, y)` (OpenCV's `projectPoints` model).
+    /// The same camera as a [`stereotype_calib::Camera`] (Brown–Conrady, the five coefficients
+    /// of `dist`): the model every projection and undistortion here delegates to.
     #[must_use]
-    pub fn distort(&self, x: f64, y: f64) -> (f64, f64) {
-        let [k1, k2, p1, p2, k3] = self.dist;
-        let r2 = x * x + y * y;
-        let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
-        (
-            x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x),
-            y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y,
-        )
+    pub fn to_calib(&self) -> CalibCamera {
+        let mut dist = [0.0; 8];
+        dist[..5].copy_from_slice(&self.dist);
+        CalibCamera {
+            model: DistortionModel::BrownConrady,
+            fx: self.fx,
+            fy: self.fy,
+            cx: self.cx,
+            cy: self.cy,
+            dist,
+        }
     }
 
-    /// Projects a point in this camera's frame to distorted pixel coordinates; `None` behind the
-    /// camera (z ≤ 1 mm).
+    /// Distorts normalised coordinates `(x, y)` (OpenCV's `projectPoints` model), through
+    /// [`CalibCamera::project_normalized`] (exact up to the rounding of the pixel affine map).
+    #[must_use]
+    pub fn distort(&self, x: f64, y: f64) -> (f64, f64) {
+        let q = self.to_calib().project_normalized(x, y);
+        ((q.x - self.cx) / self.fx, (q.y - self.cy) / self.fy)
+    }
+
+    /// Projects a point in this camera's frame to distorted pixel coordinates with
+    /// [`CalibCamera::project`]; `None` behind the camera (z ≤ 1 mm: the simulator never
+    /// looks at anything closer) or where calib's model is undefined.
     #[must_use]
     pub fn project(&self, p: V3) -> Option<(f64, f64)> {
         if p.z <= 1.0 {
             return None;
         }
-        let (xd, yd) = self.distort(p.x / p.z, p.y / p.z);
-        Some((self.fx * xd + self.cx, self.fy * yd + self.cy))
+        self.to_calib()
+            .project(&Vector3::new(p.x, p.y, p.z))
+            .map(|q| (q.x, q.y))
     }
 
     /// The normalised undistorted coordinates `(x, y)` (ray `(x, y, 1)`) of distorted pixel
-    /// `(u, v)`, by Newton iterations on the distortion model; `None` if they do not converge
-    /// to 1e-10 (far outside the model's domain).
+    /// `(u, v)`, by [`CalibCamera::undistort_point`] (Newton to 1e-9 px); `None` where that
+    /// reports [`stereotype_calib::NotConverged`] (beyond the fold of the distortion map).
     #[must_use]
     pub fn unproject(&self, u: f64, v: f64) -> Option<(f64, f64)> {
-        let xd = (u - self.cx) / self.fx;
-        let yd = (v - self.cy) / self.fy;
-        let (mut x, mut y) = (xd, yd);
-        for _ in 0..30 {
-            let (fx, fy) = self.distort(x, y);
-            let (ex, ey) = (fx - xd, fy - yd);
-            if ex.abs() < 1e-12 && ey.abs() < 1e-12 {
-                return Some((x, y));
-            }
-            // Numerical Jacobian of the distortion (2×2).
-            let h = 1e-7;
-            let (ax, ay) = self.distort(x + h, y);
-            let (bx, by) = self.distort(x, y + h);
-            let (j00, j10, j01, j11) = ((ax - fx) / h, (ay - fy) / h, (bx - fx) / h, (by - fy) / h);
-            let det = j00 * j11 - j01 * j10;
-            if det.abs() < 1e-12 {
-                return None;
-            }
-            x -= (j11 * ex - j01 * ey) / det;
-            y -= (-j10 * ex + j00 * ey) / det;
-        }
-        let (fx, fy) = self.distort(x, y);
-        ((fx - xd).abs() < 1e-10 && (fy - yd).abs() < 1e-10).then_some((x, y))
+        self.to_calib()
+            .undistort_point(&Point2::new(u, v))
+            .ok()
+            .map(|n| (n.x, n.y))
     }
 
     /// The camera matrix `K` row-major.
@@ -152,6 +153,10 @@ impl Rig {
     /// Bouguet's rectification (as OpenCV `stereoRectify` with `alpha = -1` scaling left out):
     /// split the relative rotation in half, then turn both so the baseline lies along +x. The
     /// common focal length is the smaller of the two `fy`, the principal point the mean.
+    ///
+    /// The rotations are those of [`stereotype_calib::stereo_rectify`] (tested to 1e-12); the
+    /// rectified camera is the simulator's own (calib's, like OpenCV ≥ 4, takes the mean `fy`
+    /// and centres the undistorted image corners; see docs/algorithms/sim.md).
     #[must_use]
     pub fn rectify(&self) -> Rectification {
         let om = self.right_from_left.r.to_rotation_vector();
@@ -217,7 +222,16 @@ impl Rig {
 
 #[cfg(test)]
 mod tests {
+    //! The lens model is calib's, so the checks are (a) that the delegation is exact: the sim's
+    //! projection equals `stereotype_calib::Camera::project` and OpenCV's written-out formula to
+    //! 1e-9 px (both are the same double-precision arithmetic up to a few ulps of ~500 px, i.e.
+    //! ~1e-13 px; 1e-9 px leaves margin and still catches any wrong coefficient, whose effect is
+    //! ≥ 1e-6 px), (b) that unprojection round-trips to 1e-9 px (calib's Newton stops at
+    //! 1e-9 px of reprojection error), and (c) that the simulator's Bouguet rotations equal
+    //! calib's `stereo_rectify` to 1e-12 and align rows to 1e-12 (rotations of unit vectors:
+    //! rounding is ~1e-16 per operation).
     use super::*;
+    use nalgebra::Matrix3;
 
     fn cam() -> Camera {
         Camera {
@@ -231,36 +245,97 @@ mod tests {
         }
     }
 
-    /// Unprojection inverts projection to 1e-9 px over the image (Newton converges
-    /// quadratically; the bound is far above the 1e-12 stopping rule).
+    /// OpenCV `projectPoints` written out (the simulator's model before it used calib's).
+    fn opencv_project(c: &Camera, p: V3) -> (f64, f64) {
+        let [k1, k2, p1, p2, k3] = c.dist;
+        let (x, y) = (p.x / p.z, p.y / p.z);
+        let r2 = x * x + y * y;
+        let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+        let xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x);
+        let yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y;
+        (c.fx * xd + c.cx, c.fy * yd + c.cy)
+    }
+
+    #[test]
+    fn projection_is_calibs_and_opencvs() {
+        let c = cam();
+        let cc = c.to_calib();
+        for i in 0..21 {
+            for j in 0..17 {
+                let p = v3(
+                    -0.6 + 0.06 * f64::from(i),
+                    -0.45 + 0.05625 * f64::from(j),
+                    1.0,
+                ) * (300.0 + 20.0 * f64::from(i + j));
+                let (u, v) = c.project(p).unwrap();
+                let q = cc.project(&Vector3::new(p.x, p.y, p.z)).unwrap();
+                assert!((u - q.x).abs() < 1e-9 && (v - q.y).abs() < 1e-9);
+                let (ou, ov) = opencv_project(&c, p);
+                assert!((u - ou).abs() < 1e-9 && (v - ov).abs() < 1e-9, "{p:?}");
+                let (xd, yd) = c.distort(p.x / p.z, p.y / p.z);
+                assert!((c.fx * xd + c.cx - u).abs() < 1e-9);
+                assert!((c.fy * yd + c.cy - v).abs() < 1e-9);
+            }
+        }
+        assert!(c.project(v3(1.0, 1.0, 0.5)).is_none());
+        assert!(c.project(v3(1.0, 1.0, -100.0)).is_none());
+    }
+
+    /// Unprojection inverts projection to 1e-9 px over the whole image, corners included.
     #[test]
     fn unproject_inverts_project() {
         let c = cam();
-        for (u, v) in [(0.0, 0.0), (639.0, 479.0), (320.0, 240.0), (100.0, 400.0)] {
-            let (x, y) = c.unproject(u, v).unwrap();
-            let (pu, pv) = c.project(v3(x, y, 1.0) * 500.0).unwrap();
-            assert!(
-                (pu - u).abs() < 1e-9 && (pv - v).abs() < 1e-9,
-                "{u},{v} → {pu},{pv}"
-            );
+        for yi in 0..=12 {
+            for xi in 0..=16 {
+                let (u, v) = (f64::from(xi) * 639.0 / 16.0, f64::from(yi) * 479.0 / 12.0);
+                let (x, y) = c.unproject(u, v).unwrap();
+                let (pu, pv) = c.project(v3(x, y, 1.0) * 500.0).unwrap();
+                assert!(
+                    (pu - u).abs() < 1e-9 && (pv - v).abs() < 1e-9,
+                    "{u},{v} → {pu},{pv}"
+                );
+            }
+        }
+    }
+
+    /// Beyond the fold of the distortion map there is no ray: `None`, not a wrong point.
+    #[test]
+    fn unproject_reports_no_ray_beyond_the_fold() {
+        let c = Camera {
+            dist: [-0.5, 0.0, 0.0, 0.0, 0.0],
+            ..cam()
+        };
+        // x·(1 − 0.5 x²) peaks at x_d ≈ 0.544: u = cx + 0.7·fx has no preimage.
+        assert!(c.unproject(c.cx + 0.7 * c.fx, c.cy).is_none());
+        assert!(c.unproject(c.cx + 0.4 * c.fx, c.cy).is_some());
+    }
+
+    fn rig() -> Rig {
+        let right = Camera {
+            fx: 524.0,
+            fy: 523.0,
+            cx: 322.0,
+            cy: 241.0,
+            ..cam()
+        };
+        Rig {
+            left: cam(),
+            right,
+            right_from_left: Pose {
+                r: M3::from_rotation_vector(v3(0.01, -0.02, 0.005)),
+                t: v3(-60.0, 0.8, -0.5),
+            },
         }
     }
 
     /// After rectification, a point projects to the same row in both views and its
-    /// disparity is f·B/Z (exact up to rounding).
+    /// disparity is f·B/Z (exact up to rounding); f is the smaller of the two fy.
     #[test]
     fn rectification_aligns_rows() {
-        let r = M3::from_rotation_vector(v3(0.01, -0.02, 0.005));
-        let rig = Rig {
-            left: cam(),
-            right: cam(),
-            right_from_left: Pose {
-                r,
-                t: v3(-60.0, 0.8, -0.5),
-            },
-        };
+        let rig = rig();
         let rect = rig.rectify();
         assert!((rect.baseline - (60.0f64 * 60.0 + 0.64 + 0.25).sqrt()).abs() < 1e-12);
+        assert!((rect.f - 521.0).abs() < 1e-12);
         for p in [v3(10.0, -20.0, 400.0), v3(-100.0, 50.0, 650.0)] {
             let pl = rect.r1 * p;
             let pr = rect.r2 * rig.right_from_left.apply(p);
@@ -270,5 +345,43 @@ mod tests {
             let d = rect.f * (pl.x / pl.z - pr.x / pr.z);
             assert!((d - rect.f * rect.baseline / pl.z).abs() < 1e-9);
         }
+        // The rectified right camera sits at (B, 0, 0) in rectified-left (render_rectified).
+        let centre = rect.r1 * rig.right_from_left.inverse().t;
+        assert!(
+            (centre - v3(rect.baseline, 0.0, 0.0)).norm() < 1e-9,
+            "{centre:?}"
+        );
+    }
+
+    /// The simulator's rotations are calib's `stereo_rectify` (OpenCV's `stereoRectify`)
+    /// rotations: the same Bouguet construction.
+    #[test]
+    fn rectification_rotations_are_calibs() {
+        let rig = rig();
+        let rect = rig.rectify();
+        let m = |m: &M3| Matrix3::from_fn(|i, j| m.0[i][j]);
+        let t = rig.right_from_left.t;
+        let pose =
+            stereotype_geom::Pose::new(m(&rig.right_from_left.r), Vector3::new(t.x, t.y, t.z));
+        let c = stereotype_calib::rectify::stereo_rectify(
+            &rig.left.to_calib(),
+            &rig.right.to_calib(),
+            &pose,
+            stereotype_core::Size::new(rig.left.width, rig.left.height),
+            &stereotype_calib::rectify::RectifyParams::default(),
+        )
+        .unwrap();
+        assert!(
+            (m(&rect.r1) - c.r1).abs().max() < 1e-12,
+            "{:?} vs {}",
+            rect.r1,
+            c.r1
+        );
+        assert!(
+            (m(&rect.r2) - c.r2).abs().max() < 1e-12,
+            "{:?} vs {}",
+            rect.r2,
+            c.r2
+        );
     }
 }

@@ -25,8 +25,10 @@
 //! key tops at Z = 0; cameras x right, y down, z forward (OpenCV); the left camera is the rig's
 //! reference; `right_from_left` is OpenCV's `R, T`.
 //!
-//! The camera model here is the simulator's own (pinhole + Brown–Conrady, OpenCV's
-//! conventions); it does not depend on `stereotype-calib`.
+//! The lens model is `stereotype-calib`'s ([`stereotype_calib::Camera`], Brown–Conrady in
+//! OpenCV's conventions): [`camera::Camera`] keeps the serialisable fields and delegates
+//! projection and undistortion to calib, so the truth is rendered through the model that
+//! calibration estimates.
 
 pub mod cache;
 pub mod calibration;

@@ -1,6 +1,6 @@
 //! `stereotype eval …`: accuracy evaluations, one subcommand each.
 
-use crate::cmd::{eval_stereo, eval_typing};
+use crate::cmd::{eval_hands, eval_stereo, eval_typing};
 
 /// Evaluate against ground truth.
 #[derive(Debug, clap::Args)]
@@ -15,6 +15,8 @@ enum What {
     Stereo(eval_stereo::Args),
     /// Key events against a recording's ground truth (DESIGN.md §4 typing metrics).
     Typing(eval_typing::Args),
+    /// The MediaPipe hand models on simulated clips against the simulator's fingertip truth.
+    Hands(eval_hands::Args),
 }
 
 /// Runs `stereotype eval`.
@@ -22,5 +24,6 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     match a.what {
         What::Stereo(s) => eval_stereo::run(s),
         What::Typing(t) => eval_typing::run(t),
+        What::Hands(h) => eval_hands::run(h),
     }
 }

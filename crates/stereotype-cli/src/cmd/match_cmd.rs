@@ -11,6 +11,10 @@ use stereotype_features::{
     knn_hamming, matcher, ratio_test, retain_best,
 };
 use stereotype_geom::fundamental::find_fundamental_robust;
+use stereotype_geom::homography::transfer;
+use stereotype_geom::homography_subpixel::{
+    SubpixelHomography, SubpixelParams, refine_homography_subpixel,
+};
 use stereotype_geom::ransac::RansacParams;
 use stereotype_geom::robust_homography::{RobustHomographyParams, find_homography_robust};
 
@@ -68,6 +72,11 @@ pub struct Args {
     /// Seed of the RANSAC sampler.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Keep RANSAC's homography as it is. By default it is refined: matches are searched again
+    /// near where it predicts them, aligned to sub-pixel through it and refitted (see
+    /// `stereotype_geom::homography_subpixel`).
+    #[arg(long)]
+    pub no_refine: bool,
     /// Output image with the inlier matches.
     #[arg(long)]
     pub out: PathBuf,
@@ -120,6 +129,55 @@ pub fn putative(da: &[Descriptor], db: &[Descriptor], ratio: f32, cross_check: b
     } else {
         ratio_test(&knn_hamming(da, db, 2), ratio)
     }
+}
+
+/// Refines a RANSAC homography `h0` (a → b): matches are searched again only within
+/// `3 · threshold` of where `h0` predicts them (ratio test among those candidates), kept within
+/// `threshold` of the prediction, then aligned to sub-pixel and refitted.
+///
+/// Errors: as [`refine_homography_subpixel`] (e.g. fewer than four matches survive).
+pub fn refine_homography(
+    h0: &Matrix3<f64>,
+    (a, ka, da): (&Image<u8>, &[KeyPoint], &[Descriptor]),
+    (b, kb, db): (&Image<u8>, &[KeyPoint], &[Descriptor]),
+    ratio: f32,
+    threshold: f64,
+) -> anyhow::Result<(Vec<Match>, SubpixelHomography)> {
+    let pa: Vec<Point2<f64>> = ka
+        .iter()
+        .map(|k| Point2::new(f64::from(k.x), f64::from(k.y)))
+        .collect();
+    let pb: Vec<Point2<f64>> = kb
+        .iter()
+        .map(|k| Point2::new(f64::from(k.x), f64::from(k.y)))
+        .collect();
+    // A point mapped to infinity is predicted far outside image b: it gets no candidates.
+    let predicted: Vec<(f32, f32)> = pa
+        .iter()
+        .map(|p| transfer(h0, p).map_or((-1e9, -1e9), |q| (q.x as f32, q.y as f32)))
+        .collect();
+    let kb_pts: Vec<(f32, f32)> = kb.iter().map(|k| (k.x, k.y)).collect();
+    let knn =
+        matcher::knn_hamming_windowed(da, &predicted, db, &kb_pts, (3.0 * threshold) as f32, 2)?;
+    let guided: Vec<Match> = ratio_test(&knn, ratio)
+        .into_iter()
+        .filter(|m| {
+            transfer(h0, &pa[m.query]).is_some_and(|q| (q - pb[m.train]).norm() <= threshold)
+        })
+        .collect();
+    let src: Vec<Point2<f64>> = guided.iter().map(|m| pa[m.query]).collect();
+    let dst: Vec<Point2<f64>> = guided.iter().map(|m| pb[m.train]).collect();
+    let r = refine_homography_subpixel(
+        &a.view(),
+        &b.view(),
+        h0,
+        &src,
+        &dst,
+        &SubpixelParams::default(),
+    )
+    .context("refining the homography")?;
+    let kept = r.kept.iter().map(|&i| guided[i]).collect();
+    Ok((kept, r))
 }
 
 fn rows(m: &Matrix3<f64>) -> Vec<Vec<f64>> {
@@ -194,6 +252,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ..Default::default()
     };
     let rng = rand_chacha::ChaCha8Rng::seed_from_u64(args.seed);
+    let mut refined = None;
     let (model_json, inliers, reason) = match args.model {
         ModelKind::Homography => {
             match find_homography_robust(
@@ -205,6 +264,26 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 },
                 rng,
             ) {
+                Ok(r) if !args.no_refine => {
+                    match refine_homography(
+                        &r.h,
+                        (&a, &ka, &da),
+                        (&b, &kb, &db),
+                        args.ratio,
+                        args.threshold,
+                    ) {
+                        Ok((kept, s)) => {
+                            let json = serde_json::json!({"H": rows(&s.h), "H_ransac": rows(&r.h)});
+                            refined = Some((kept, s.rms_px));
+                            (json, r.inliers, None)
+                        }
+                        // RANSAC's model stands; say why it was not refined.
+                        Err(e) => {
+                            eprintln!("note: homography not refined: {e:#}");
+                            (serde_json::json!({"H": rows(&r.h)}), r.inliers, None)
+                        }
+                    }
+                }
                 Ok(r) => (serde_json::json!({"H": rows(&r.h)}), r.inliers, None),
                 Err(e) => (
                     serde_json::json!({"H": null}),
@@ -237,11 +316,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "inlier_ratio": ratio,
         "model": match args.model { ModelKind::Homography => "homography", ModelKind::Fundamental => "fundamental" },
         "reason": reason,
+        "refined_matches": refined.as_ref().map(|r| r.0.len()),
+        "refined_rms_px": refined.as_ref().map(|r| r.1),
     });
     if let (Some(o), Some(m)) = (report.as_object_mut(), model_json.as_object()) {
         for (k, v) in m {
             o.insert(k.clone(), v.clone());
         }
+    }
+    if let Some((kept, rms)) = &refined {
+        println!(
+            "homography refined on {} guided matches aligned to sub-pixel (RMS {rms:.2} px)",
+            kept.len()
+        );
     }
     println!(
         "{}: {} keypoints, {}: {} keypoints, {} matches, {} inliers ({:.1}%){}",

@@ -8,6 +8,7 @@ pub mod demo;
 pub mod detect;
 pub mod disparity;
 pub mod eval;
+pub mod eval_hands;
 pub mod eval_stereo;
 pub mod eval_typing;
 pub mod find_object;

@@ -348,6 +348,12 @@ pub fn run_recognizer(
     })
 }
 
+/// A loaded profile and the verifier (folder, threshold) it enables, if any.
+pub type LoadedProfile = (
+    Option<stereotype_typing::profile::UserProfile>,
+    Option<(PathBuf, f64)>,
+);
+
 /// The profile `--profile` names (checked against the layout), and its verifier folder and
 /// threshold when the profile enables one and no `--press-model` / `--no-press-model` overrides
 /// it.
@@ -358,10 +364,7 @@ pub fn load_profile(
     profile: Option<&Path>,
     model: &PressModelArgs,
     layout: &Layout,
-) -> anyhow::Result<(
-    Option<stereotype_typing::profile::UserProfile>,
-    Option<(PathBuf, f64)>,
-)> {
+) -> anyhow::Result<LoadedProfile> {
     let Some(dir) = profile else {
         return Ok((None, None));
     };

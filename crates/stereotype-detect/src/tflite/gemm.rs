@@ -1,72 +1,157 @@
 //! Single-precision matrix product `C = act(A · B + bias)` with `B` packed once into panels of
-//! [`NR`] columns — the kernel behind `CONV_2D` (1×1 directly, k×k through im2col) and
-//! `FULLY_CONNECTED`.
+//! 16 columns (and one 8-column panel where that covers the last columns) — the kernel behind
+//! `CONV_2D` (1×1 directly, k×k through im2col) and `FULLY_CONNECTED`.
 //!
 //! The scalar kernel is the oracle; the AVX2+FMA kernel (picked at run time, once) computes
-//! 6×16 blocks in 12 accumulator registers. The two differ only by the rounding of fused
+//! 6×16 (or 6×8) blocks in registers, with the bias loaded into the accumulators and the
+//! activation clamp fused into the store. Rows of `A` go in blocks sized so that both the
+//! block of `A` and the block of `C` it produces stay in L2 while every panel of `B` sweeps
+//! over them: the block of `C` is then written back to memory once, whole cache lines, which
+//! is what keeps the small-`K`, large-`M` layers (`K` = 16, 24 at 112×112) from being bound by
+//! partial-line write traffic. The two kernels differ only by the rounding of fused
 //! multiply-adds (tests bound the difference relative to `Σ|a·b|`).
 
 use super::Activation;
 
-/// Columns per packed panel of `B` (two 8-lane AVX registers).
+/// Widest panel (two 8-lane AVX registers).
 pub(crate) const NR: usize = 16;
 /// Rows of `A` per micro-kernel call.
 const MR: usize = 6;
 
-/// `B` (`k × n`, row-major in the caller's view) packed as `n.div_ceil(NR)` panels, each `k`
-/// rows of `NR` consecutive values (zero beyond column `n`).
+/// One panel of packed `B`: columns `col..col + width` (some beyond `n` are zero).
+#[derive(Clone, Copy, Debug)]
+struct Panel {
+    col: usize,
+    /// 8 or 16.
+    width: usize,
+    /// Offset of the panel's `k × width` values in `data`.
+    offset: usize,
+}
+
+/// `B` (`k × n`, row-major in the caller's view) packed as panels, each `k` rows of `width`
+/// consecutive values (zero beyond column `n`).
 #[derive(Clone, Debug)]
 pub(crate) struct PackedB {
     pub(crate) k: usize,
     pub(crate) n: usize,
     data: Vec<f32>,
-    /// Bias per output column, padded with zeros to a multiple of `NR`.
+    panels: Vec<Panel>,
+    /// Bias per output column, padded with zeros to the panels' total width.
     bias: Vec<f32>,
 }
 
 impl PackedB {
     /// Packs `B[kk][j] = get(kk, j)` for `kk < k`, `j < n`, with a bias per column.
     pub(crate) fn new(k: usize, n: usize, bias: &[f32], get: impl Fn(usize, usize) -> f32) -> Self {
-        let panels = n.div_ceil(NR);
-        let mut data = vec![0.0; panels * k * NR];
-        for p in 0..panels {
+        let mut panels = Vec::new();
+        let (mut col, mut offset) = (0, 0);
+        while col < n {
+            let width = if n - col <= 8 { 8 } else { NR };
+            panels.push(Panel { col, width, offset });
+            col += width;
+            offset += k * width;
+        }
+        let mut data = vec![0.0; offset];
+        for p in &panels {
             for kk in 0..k {
-                let row = &mut data[(p * k + kk) * NR..][..NR];
+                let row = &mut data[p.offset + kk * p.width..][..p.width];
                 for (jj, v) in row.iter_mut().enumerate() {
-                    let j = p * NR + jj;
+                    let j = p.col + jj;
                     if j < n {
                         *v = get(kk, j);
                     }
                 }
             }
         }
-        let mut b = vec![0.0; panels * NR];
+        let mut b = vec![0.0; col.max(n)];
         b[..n].copy_from_slice(&bias[..n]);
         Self {
             k,
             n,
             data,
+            panels,
             bias: b,
         }
     }
 
-    fn panel(&self, p: usize) -> &[f32] {
-        &self.data[p * self.k * NR..][..self.k * NR]
+    fn panel(&self, p: &Panel) -> &[f32] {
+        &self.data[p.offset..][..self.k * p.width]
+    }
+}
+
+/// What the store does after `act(bias + A·B)`, in this order: add a residual of `C`'s shape
+/// and clamp to `res_act` (a fused `ADD`), then a per-column `PRELU` (`x ≥ 0 ? x : α·x`).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Epilogue<'a> {
+    /// `m × n`, row-major like `C`.
+    pub(crate) residual: Option<&'a [f32]>,
+    /// Activation of the fused `ADD`.
+    pub(crate) res_act: Activation,
+    /// `n` slopes.
+    pub(crate) alpha: Option<&'a [f32]>,
+}
+
+impl Epilogue<'_> {
+    /// Plain `act(bias + A·B)`.
+    pub(crate) const NONE: Epilogue<'static> = Epilogue {
+        residual: None,
+        res_act: Activation::None,
+        alpha: None,
+    };
+
+    /// The scalar epilogue of one value in column `j` of row `i` (`n` columns).
+    #[inline]
+    fn apply(&self, v: f32, i: usize, j: usize, n: usize) -> f32 {
+        let mut v = v;
+        if let Some(r) = self.residual {
+            v = self.res_act.apply(v + r[i * n + j]);
+        }
+        if let Some(al) = self.alpha {
+            v = if v >= 0.0 { v } else { v * al[j] };
+        }
+        v
     }
 }
 
 /// `c[i*n + j] = act(bias[j] + Σ_kk a[i*lda + kk] · B[kk][j])` for `i < m`.
 pub(crate) fn gemm(a: &[f32], lda: usize, m: usize, b: &PackedB, act: Activation, c: &mut [f32]) {
+    gemm_ep(a, lda, m, b, act, &Epilogue::NONE, c);
+}
+
+/// [`gemm`] followed by the epilogue `ep`. Does nothing when a buffer is shorter than the
+/// shapes say (the plan guarantees they are not).
+pub(crate) fn gemm_ep(
+    a: &[f32],
+    lda: usize,
+    m: usize,
+    b: &PackedB,
+    act: Activation,
+    ep: &Epilogue<'_>,
+    c: &mut [f32],
+) {
     debug_assert!(lda >= b.k && c.len() >= m * b.n);
     debug_assert!(m == 0 || a.len() >= (m - 1) * lda + b.k);
-    #[cfg(target_arch = "x86_64")]
-    if super::cpu_has_avx2_fma() {
-        // SAFETY: AVX2 and FMA were detected at run time; the kernel indexes only within the
-        // lengths checked above (rows < m of `a`, panels of `b`, `m * n` of `c`).
-        unsafe { gemm_avx2(a, lda, m, b, act, c) };
+    let short = |v: Option<&[f32]>, len: usize| v.is_some_and(|v| v.len() < len);
+    if m == 0
+        || b.n == 0
+        || lda < b.k
+        || a.len() < (m - 1) * lda + b.k
+        || c.len() < m * b.n
+        || short(ep.residual, m * b.n)
+        || short(ep.alpha, b.n)
+    {
+        debug_assert!(m == 0 || b.n == 0, "gemm buffers shorter than the shapes");
         return;
     }
-    gemm_scalar(a, lda, m, b, act, c);
+    #[cfg(target_arch = "x86_64")]
+    if super::cpu_has_avx2_fma() {
+        // SAFETY: AVX2 and FMA were detected at run time; the lengths of `a`, `c` and the
+        // epilogue's buffers were checked above, and the kernel indexes rows < m of `a`, `c`
+        // and the residual, panels of `b` and columns < n of the slopes only.
+        unsafe { gemm_avx2(a, lda, m, b, act, ep, c) };
+        return;
+    }
+    gemm_scalar(a, lda, m, b, act, ep, c);
 }
 
 /// The scalar oracle.
@@ -76,62 +161,89 @@ pub(crate) fn gemm_scalar(
     m: usize,
     b: &PackedB,
     act: Activation,
+    ep: &Epilogue<'_>,
     c: &mut [f32],
 ) {
     let (k, n) = (b.k, b.n);
     for i in 0..m {
         let arow = &a[i * lda..][..k];
         let crow = &mut c[i * n..][..n];
-        for p in 0..n.div_ceil(NR) {
+        for p in &b.panels {
             let panel = b.panel(p);
             let mut acc = [0.0f32; NR];
-            acc.copy_from_slice(&b.bias[p * NR..][..NR]);
+            let acc = &mut acc[..p.width];
+            acc.copy_from_slice(&b.bias[p.col..][..p.width]);
             for (kk, &av) in arow.iter().enumerate() {
-                let brow = &panel[kk * NR..][..NR];
+                let brow = &panel[kk * p.width..][..p.width];
                 for (s, &bv) in acc.iter_mut().zip(brow) {
                     *s += av * bv;
                 }
             }
-            let w = (n - p * NR).min(NR);
-            for (o, &s) in crow[p * NR..][..w].iter_mut().zip(&acc) {
-                *o = act.apply(s);
+            let w = (n - p.col).min(p.width);
+            for (jj, (o, &s)) in crow[p.col..][..w].iter_mut().zip(acc.iter()).enumerate() {
+                *o = ep.apply(act.apply(s), i, p.col + jj, n);
             }
         }
     }
 }
 
-/// Bytes of `A` rows kept hot while one panel of `B` sweeps over them (half of a 1 MiB L2).
-const A_BLOCK_BYTES: usize = 512 * 1024;
+/// Bytes of `A` rows kept in L2 while the panels of `B` sweep over them.
+const A_BLOCK_BYTES: usize = 256 * 1024;
+/// Bytes of `C` rows produced per block (kept in L2 until complete).
+const C_BLOCK_BYTES: usize = 384 * 1024;
 
-///
 /// # Safety
-/// The caller must have checked at run time that the CPU has AVX2 and FMA.
+/// The caller must have checked at run time that the CPU has AVX2 and FMA, and that
+/// `a.len() >= (m - 1) * lda + b.k`, `lda >= b.k`, `c.len() >= m * b.n`, and for the
+/// epilogue that the residual holds `m * b.n` values and the slopes `b.n`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn gemm_avx2(a: &[f32], lda: usize, m: usize, b: &PackedB, act: Activation, c: &mut [f32]) {
-    // Rows in blocks that fit the cache; within a block, panel by panel (the panel, k × 16
-    // floats, stays in L1 while the block's rows stream past it).
-    let mc = ((A_BLOCK_BYTES / 4 / b.k.max(1)) / MR).max(1) * MR;
-    let panels = b.n.div_ceil(NR);
+unsafe fn gemm_avx2(
+    a: &[f32],
+    lda: usize,
+    m: usize,
+    b: &PackedB,
+    act: Activation,
+    ep: &Epilogue<'_>,
+    c: &mut [f32],
+) {
+    let by_a = A_BLOCK_BYTES / 4 / b.k.max(1);
+    let by_c = C_BLOCK_BYTES / 4 / b.n.max(1);
+    let mc = (by_a.min(by_c) / MR).max(1) * MR;
     let mut i0 = 0;
     while i0 < m {
         let i1 = (i0 + mc).min(m);
-        for p in 0..panels {
+        for p in &b.panels {
             let mut i = i0;
-            while i + MR <= i1 {
-                // SAFETY: rows i..i+MR < m exist; AVX2+FMA enabled here.
-                unsafe { block_avx2::<MR>(a, lda, i, b, p, act, c) };
-                i += MR;
-            }
-            // SAFETY: as above for the remaining i1 - i < MR rows.
+            // SAFETY (all calls): rows i..i+R < m exist in `a` and `c` (checked by the
+            // caller); AVX2+FMA are enabled in this function.
             unsafe {
-                match i1 - i {
-                    1 => block_avx2::<1>(a, lda, i, b, p, act, c),
-                    2 => block_avx2::<2>(a, lda, i, b, p, act, c),
-                    3 => block_avx2::<3>(a, lda, i, b, p, act, c),
-                    4 => block_avx2::<4>(a, lda, i, b, p, act, c),
-                    5 => block_avx2::<5>(a, lda, i, b, p, act, c),
-                    _ => {}
+                if p.width == NR {
+                    while i + MR <= i1 {
+                        block_avx2::<MR, 2>(a, lda, i, b, p, act, ep, c);
+                        i += MR;
+                    }
+                    match i1 - i {
+                        1 => block_avx2::<1, 2>(a, lda, i, b, p, act, ep, c),
+                        2 => block_avx2::<2, 2>(a, lda, i, b, p, act, ep, c),
+                        3 => block_avx2::<3, 2>(a, lda, i, b, p, act, ep, c),
+                        4 => block_avx2::<4, 2>(a, lda, i, b, p, act, ep, c),
+                        5 => block_avx2::<5, 2>(a, lda, i, b, p, act, ep, c),
+                        _ => {}
+                    }
+                } else {
+                    while i + MR <= i1 {
+                        block_avx2::<MR, 1>(a, lda, i, b, p, act, ep, c);
+                        i += MR;
+                    }
+                    match i1 - i {
+                        1 => block_avx2::<1, 1>(a, lda, i, b, p, act, ep, c),
+                        2 => block_avx2::<2, 1>(a, lda, i, b, p, act, ep, c),
+                        3 => block_avx2::<3, 1>(a, lda, i, b, p, act, ep, c),
+                        4 => block_avx2::<4, 1>(a, lda, i, b, p, act, ep, c),
+                        5 => block_avx2::<5, 1>(a, lda, i, b, p, act, ep, c),
+                        _ => {}
+                    }
                 }
             }
         }
@@ -139,72 +251,112 @@ unsafe fn gemm_avx2(a: &[f32], lda: usize, m: usize, b: &PackedB, act: Activatio
     }
 }
 
-/// Rows `i0..i0+R` of `C`, columns of panel `p`.
+/// Rows `i0..i0+R` of `C`, the `8·V` columns of panel `p` (`p.width == 8 * V`).
 ///
 /// # Safety
-/// The caller must have checked at run time that the CPU has AVX2 and FMA.
+/// The caller must have checked at run time that the CPU has AVX2 and FMA, that rows
+/// `i0..i0 + R` exist in `a` (`(i0 + R - 1) * lda + k <= a.len()`), in `c` and in the
+/// epilogue's residual (`(i0 + R) * n <= len`), and that its slopes hold `n` values.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[inline]
-unsafe fn block_avx2<const R: usize>(
+#[allow(clippy::too_many_arguments)]
+unsafe fn block_avx2<const R: usize, const V: usize>(
     a: &[f32],
     lda: usize,
     i0: usize,
     b: &PackedB,
-    p: usize,
+    p: &Panel,
     act: Activation,
+    ep: &Epilogue<'_>,
     c: &mut [f32],
 ) {
     use std::arch::x86_64::*;
+    debug_assert_eq!(p.width, 8 * V);
     let (k, n) = (b.k, b.n);
-    let arows: [&[f32]; R] = std::array::from_fn(|r| &a[(i0 + r) * lda..][..k]);
     let (lo, hi) = act.bounds();
     let panel = b.panel(p);
-    let bias = &b.bias[p * NR..][..NR];
-    // SAFETY: `bias` holds NR = 16 values; unaligned loads.
-    let (b0, b1) = unsafe {
-        (
-            _mm256_loadu_ps(bias.as_ptr()),
-            _mm256_loadu_ps(bias.as_ptr().add(8)),
-        )
-    };
-    let mut acc = [[b0, b1]; R];
+    let bias = &b.bias[p.col..][..8 * V];
+    let mut acc = [[_mm256_setzero_ps(); V]; R];
+    for accr in &mut acc {
+        for (v, a) in accr.iter_mut().enumerate() {
+            // SAFETY: `bias` holds 8·V values; unaligned load.
+            *a = unsafe { _mm256_loadu_ps(bias.as_ptr().add(8 * v)) };
+        }
+    }
     let pp = panel.as_ptr();
+    // SAFETY: the caller guarantees the R rows of `a` exist; each holds k values from here.
+    let ap: [*const f32; R] = std::array::from_fn(|r| unsafe { a.as_ptr().add((i0 + r) * lda) });
     for kk in 0..k {
-        // SAFETY: kk < k and the panel holds k * NR values.
-        let (w0, w1) = unsafe {
-            (
-                _mm256_loadu_ps(pp.add(kk * NR)),
-                _mm256_loadu_ps(pp.add(kk * NR + 8)),
-            )
-        };
+        let mut w = [_mm256_setzero_ps(); V];
+        for (v, wv) in w.iter_mut().enumerate() {
+            // SAFETY: kk < k and the panel holds k · 8V values.
+            *wv = unsafe { _mm256_loadu_ps(pp.add(kk * 8 * V + 8 * v)) };
+        }
         for r in 0..R {
-            // SAFETY: kk < k = arows[r].len().
-            let av = _mm256_set1_ps(unsafe { *arows[r].get_unchecked(kk) });
-            acc[r][0] = _mm256_fmadd_ps(av, w0, acc[r][0]);
-            acc[r][1] = _mm256_fmadd_ps(av, w1, acc[r][1]);
+            // SAFETY: kk < k: within row i0 + r of `a`.
+            let av = _mm256_set1_ps(unsafe { *ap[r].add(kk) });
+            for v in 0..V {
+                acc[r][v] = _mm256_fmadd_ps(av, w[v], acc[r][v]);
+            }
         }
     }
     let (vlo, vhi) = (_mm256_set1_ps(lo), _mm256_set1_ps(hi));
-    let w = (n - p * NR).min(NR);
-    for (r, accr) in acc.iter().enumerate() {
-        let v0 = _mm256_min_ps(_mm256_max_ps(accr[0], vlo), vhi);
-        let v1 = _mm256_min_ps(_mm256_max_ps(accr[1], vlo), vhi);
-        let dst = &mut c[(i0 + r) * n + p * NR..][..w];
-        if w == NR {
-            // SAFETY: `dst` holds 16 values.
-            unsafe {
-                _mm256_storeu_ps(dst.as_mut_ptr(), v0);
-                _mm256_storeu_ps(dst.as_mut_ptr().add(8), v1);
-            }
+    let (rlo, rhi) = ep.res_act.bounds();
+    let (vrlo, vrhi) = (_mm256_set1_ps(rlo), _mm256_set1_ps(rhi));
+    let zero = _mm256_setzero_ps();
+    let w = (n - p.col).min(8 * V);
+    // Lane masks for the columns of each vector that lie before column n.
+    let masks: [__m256i; V] = std::array::from_fn(|v| {
+        let lanes = w.saturating_sub(8 * v).min(8);
+        _mm256_cmpgt_epi32(
+            _mm256_set1_epi32(lanes as i32),
+            _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
+        )
+    });
+    let full: [bool; V] = std::array::from_fn(|v| w >= 8 * v + 8);
+    // Loads 8 values at `ptr` (all of them, or the masked lanes of a partial vector).
+    // SAFETY (of each use): `ptr` points at column p.col + 8v of a row of n values; a full
+    // vector lies within the row, a partial one touches only its masked lanes.
+    let load = |ptr: *const f32, v: usize| unsafe {
+        if full[v] {
+            _mm256_loadu_ps(ptr)
         } else {
-            let mut out = [0.0f32; NR];
-            // SAFETY: `out` holds 16 values.
-            unsafe {
-                _mm256_storeu_ps(out.as_mut_ptr(), v0);
-                _mm256_storeu_ps(out.as_mut_ptr().add(8), v1);
+            _mm256_maskload_ps(ptr, masks[v])
+        }
+    };
+    let alpha: [__m256; V] = std::array::from_fn(|v| match ep.alpha {
+        // SAFETY: the slopes hold n values; column p.col + 8v (see `load`).
+        Some(al) if 8 * v < w => load(unsafe { al.as_ptr().add(p.col + 8 * v) }, v),
+        _ => zero,
+    });
+    for (r, accr) in acc.iter().enumerate() {
+        let row = (i0 + r) * n + p.col;
+        // SAFETY: row i0 + r of `c` holds n values; columns p.col..p.col + w < n.
+        let dst = unsafe { c.as_mut_ptr().add(row) };
+        for (v, a) in accr.iter().enumerate() {
+            if 8 * v >= w {
+                break;
             }
-            dst.copy_from_slice(&out[..w]);
+            let mut val = _mm256_min_ps(_mm256_max_ps(*a, vlo), vhi);
+            if let Some(res) = ep.residual {
+                // SAFETY: the residual has c's shape: same offsets as `dst`.
+                let rv = load(unsafe { res.as_ptr().add(row + 8 * v) }, v);
+                val = _mm256_min_ps(_mm256_max_ps(_mm256_add_ps(val, rv), vrlo), vrhi);
+            }
+            if ep.alpha.is_some() {
+                let neg = _mm256_mul_ps(val, alpha[v]);
+                let keep = _mm256_cmp_ps::<_CMP_GE_OQ>(val, zero);
+                val = _mm256_blendv_ps(neg, val, keep);
+            }
+            if full[v] {
+                // SAFETY: 8 values from column p.col + 8v lie within the row (see above).
+                unsafe { _mm256_storeu_ps(dst.add(8 * v), val) };
+            } else {
+                // SAFETY: the mask enables only the lanes within the row; masked-off lanes
+                // are not accessed.
+                unsafe { _mm256_maskstore_ps(dst.add(8 * v), masks[v], val) };
+            }
         }
     }
 }
@@ -213,43 +365,156 @@ unsafe fn block_avx2<const R: usize>(
 mod tests {
     use super::*;
 
-    /// The SIMD kernel against the scalar oracle on odd sizes (row and column tails). FMA
-    /// rounds once instead of twice per term: the difference is bounded by k · 2⁻²⁴ · Σ|a·b|;
-    /// the test uses 1e-5 relative to that sum.
-    #[test]
-    fn simd_matches_scalar() {
-        let (m, k, n) = (23, 37, 41);
-        let a: Vec<f32> = (0..m * k)
-            .map(|i| ((i * 7919 % 201) as f32 - 100.0) / 50.0)
+    fn check(m: usize, k: usize, n: usize, lda: usize, seed: usize) {
+        let a: Vec<f32> = (0..m * lda)
+            .map(|i| (((i + seed) * 7919 % 201) as f32 - 100.0) / 50.0)
             .collect();
         let bm: Vec<f32> = (0..k * n)
-            .map(|i| ((i * 104729 % 199) as f32 - 99.0) / 80.0)
+            .map(|i| (((i + seed) * 104729 % 199) as f32 - 99.0) / 80.0)
             .collect();
         let bias: Vec<f32> = (0..n).map(|j| j as f32 * 0.1 - 2.0).collect();
         let b = PackedB::new(k, n, &bias, |kk, j| bm[kk * n + j]);
         for act in [Activation::None, Activation::Relu, Activation::Relu6] {
-            let mut c0 = vec![0.0; m * n];
-            let mut c1 = vec![0.0; m * n];
-            gemm_scalar(&a, k, m, &b, act, &mut c0);
-            gemm(&a, k, m, &b, act, &mut c1);
+            // Sentinels past the end of C must survive (no store beyond m·n).
+            let mut c0 = vec![7.0; m * n + 9];
+            let mut c1 = vec![7.0; m * n + 9];
+            gemm_scalar(&a, lda, m, &b, act, &Epilogue::NONE, &mut c0);
+            gemm(&a, lda, m, &b, act, &mut c1);
+            assert!(
+                c1[m * n..].iter().all(|&v| v == 7.0),
+                "{m}x{k}x{n}: overrun"
+            );
             for i in 0..m {
                 for j in 0..n {
                     let exact: f64 = bias[j] as f64
                         + (0..k)
-                            .map(|kk| a[i * k + kk] as f64 * bm[kk * n + j] as f64)
+                            .map(|kk| a[i * lda + kk] as f64 * bm[kk * n + j] as f64)
                             .sum::<f64>();
                     let mag: f64 = (0..k)
-                        .map(|kk| (a[i * k + kk] * bm[kk * n + j]).abs() as f64)
+                        .map(|kk| (a[i * lda + kk] * bm[kk * n + j]).abs() as f64)
                         .sum();
                     let want = act.apply(exact as f32) as f64;
                     let tol = 1e-5 * (mag + 1.0);
                     assert!(
                         (c0[i * n + j] as f64 - want).abs() <= tol,
-                        "scalar ({i},{j})"
+                        "scalar {m}x{k}x{n} ({i},{j})"
                     );
-                    assert!((c1[i * n + j] as f64 - want).abs() <= tol, "simd ({i},{j})");
+                    assert!(
+                        (c1[i * n + j] as f64 - want).abs() <= tol,
+                        "simd {m}x{k}x{n} ({i},{j})"
+                    );
                 }
             }
         }
+    }
+
+    /// The SIMD kernel against the scalar oracle and an f64 reference on odd sizes (row
+    /// tails 1–5, 8-wide tail panels for n = 24 and 40, masked stores for n = 1, 3, 13, 41),
+    /// a row stride above k, and sizes that make several row blocks. FMA rounds once instead
+    /// of twice per term: the difference is bounded by k · 2⁻²⁴ · Σ|a·b|; the test uses 1e-5
+    /// relative to that sum.
+    #[test]
+    fn simd_matches_scalar() {
+        check(23, 37, 41, 37, 0);
+        for (m, k, n) in [(1, 1, 1), (5, 16, 24), (13, 24, 40), (7, 3, 3), (11, 9, 13)] {
+            check(m, k, n, k, m);
+        }
+        check(9, 16, 8, 20, 3);
+        // m·n·4 above the C block budget: several row blocks.
+        check(1700, 4, 64, 4, 5);
+    }
+
+    /// The fused epilogue (residual `ADD` with its clamp, then `PRELU`) against the unfused
+    /// sequence: the scalar kernel must equal "GEMM, then add and clamp, then PReLU" exactly
+    /// (same f32 operations in the same order); the SIMD kernel within the FMA bound of
+    /// `simd_matches_scalar` (the epilogue adds no rounding beyond the one add and multiply
+    /// both do, applied to values that differ by that bound; slopes are below 1 in magnitude).
+    #[test]
+    fn epilogue_matches_unfused() {
+        for (m, k, n) in [
+            (13, 24, 40),
+            (7, 16, 24),
+            (5, 9, 13),
+            (6, 32, 32),
+            (19, 5, 3),
+        ] {
+            let a: Vec<f32> = (0..m * k)
+                .map(|i| ((i * 7919 % 201) as f32 - 100.0) / 50.0)
+                .collect();
+            let bm: Vec<f32> = (0..k * n)
+                .map(|i| ((i * 104729 % 199) as f32 - 99.0) / 80.0)
+                .collect();
+            let bias: Vec<f32> = (0..n).map(|j| j as f32 * 0.05 - 1.0).collect();
+            let res: Vec<f32> = (0..m * n)
+                .map(|i| ((i * 31 % 17) as f32 - 8.0) / 3.0)
+                .collect();
+            let alpha: Vec<f32> = (0..n).map(|j| (j % 7) as f32 / 8.0 - 0.4).collect();
+            let b = PackedB::new(k, n, &bias, |kk, j| bm[kk * n + j]);
+            let mut plain = vec![0.0; m * n];
+            gemm_scalar(&a, k, m, &b, Activation::Relu6, &Epilogue::NONE, &mut plain);
+            for (use_res, res_act, use_alpha) in [
+                (true, Activation::None, false),
+                (false, Activation::None, true),
+                (true, Activation::Relu, true),
+                (true, Activation::None, true),
+            ] {
+                let ep = Epilogue {
+                    residual: use_res.then_some(&res[..]),
+                    res_act,
+                    alpha: use_alpha.then_some(&alpha[..]),
+                };
+                let want: Vec<f32> = plain
+                    .iter()
+                    .enumerate()
+                    .map(|(idx, &v)| {
+                        let v = if use_res {
+                            res_act.apply(v + res[idx])
+                        } else {
+                            v
+                        };
+                        if use_alpha && v < 0.0 {
+                            v * alpha[idx % n]
+                        } else {
+                            v
+                        }
+                    })
+                    .collect();
+                let mut c0 = vec![0.0; m * n];
+                let mut c1 = vec![0.0; m * n + 5];
+                gemm_scalar(&a, k, m, &b, Activation::Relu6, &ep, &mut c0);
+                gemm_ep(&a, k, m, &b, Activation::Relu6, &ep, &mut c1);
+                assert_eq!(c0, want, "{m}x{k}x{n}");
+                for i in 0..m {
+                    for j in 0..n {
+                        let mag: f32 = (0..k)
+                            .map(|kk| (a[i * k + kk] * bm[kk * n + j]).abs())
+                            .sum();
+                        let (p, q) = (c1[i * n + j], want[i * n + j]);
+                        assert!(
+                            (p - q).abs() <= 1e-5 * (mag + 1.0),
+                            "{m}x{k}x{n} ({i},{j}) {p} {q}"
+                        );
+                    }
+                }
+                assert!(c1[m * n..].iter().all(|&v| v == 0.0), "overrun");
+            }
+        }
+    }
+
+    /// Panel layout: 16-wide panels, then an 8-wide one when at most 8 columns remain.
+    #[test]
+    fn panel_widths() {
+        let w = |n: usize| -> Vec<usize> {
+            PackedB::new(2, n, &vec![0.0; n], |_, _| 1.0)
+                .panels
+                .iter()
+                .map(|p| p.width)
+                .collect()
+        };
+        assert_eq!(w(24), [16, 8]);
+        assert_eq!(w(40), [16, 16, 8]);
+        assert_eq!(w(13), [16]);
+        assert_eq!(w(2), [8]);
+        assert_eq!(w(64), [16, 16, 16, 16]);
     }
 }

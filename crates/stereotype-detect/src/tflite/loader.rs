@@ -55,6 +55,23 @@ pub(crate) struct Geom {
     pub pl: usize,
 }
 
+/// Elementwise operators folded into a convolution's store by [`fuse`]: `ADD` of a residual
+/// (with its activation), then `PRELU` with one slope per output channel.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Fused {
+    pub residual: Option<usize>,
+    pub res_act: Activation,
+    pub alpha: Option<usize>,
+}
+
+impl Fused {
+    const NONE: Fused = Fused {
+        residual: None,
+        res_act: Activation::None,
+        alpha: None,
+    };
+}
+
 /// A prepared operator. Tensor fields are indices into the value table.
 #[derive(Debug)]
 pub(crate) enum Op {
@@ -64,6 +81,7 @@ pub(crate) enum Op {
         w: PackedB,
         g: Geom,
         act: Activation,
+        fused: Fused,
     },
     Depthwise {
         x: usize,
@@ -173,6 +191,67 @@ impl Op {
             Op::Reshape { .. } => OpKind::Reshape,
             Op::Concat { .. } => OpKind::Concatenation,
             Op::Resize { .. } => OpKind::ResizeBilinear,
+        }
+    }
+}
+
+impl Op {
+    /// The tensors the operator reads (constants included).
+    fn inputs(&self) -> Vec<usize> {
+        match self {
+            Op::Conv { x, fused, .. } => std::iter::once(*x)
+                .chain(fused.residual)
+                .chain(fused.alpha)
+                .collect(),
+            Op::Binary { a, b, .. } => vec![*a, *b],
+            Op::Prelu { x, alpha, .. } => vec![*x, *alpha],
+            Op::Concat { xs, .. } => xs.clone(),
+            Op::Depthwise { x, .. }
+            | Op::FullyConnected { x, .. }
+            | Op::Unary { x, .. }
+            | Op::Pool { x, .. }
+            | Op::Mean { x, .. }
+            | Op::Pad { x, .. }
+            | Op::Reshape { x, .. }
+            | Op::Resize { x, .. } => vec![*x],
+        }
+    }
+
+    /// A one-line description with the shapes that set the cost (for profiles).
+    pub(crate) fn describe(&self) -> String {
+        let geo = |g: &Geom| {
+            format!(
+                "{}x{}x{} -> {}x{}x{} k{}x{} s{}",
+                g.ih, g.iw, g.ic, g.oh, g.ow, g.oc, g.kh, g.kw, g.sh
+            )
+        };
+        match self {
+            Op::Conv { g, fused, .. } => format!(
+                "Conv2d {}{}{}",
+                geo(g),
+                if fused.residual.is_some() {
+                    " +Add"
+                } else {
+                    ""
+                },
+                if fused.alpha.is_some() { " +Prelu" } else { "" }
+            ),
+            Op::Depthwise { g, .. } | Op::Pool { g, .. } => {
+                format!("{:?} {}", self.kind(), geo(g))
+            }
+            Op::FullyConnected { w, rows, .. } => {
+                format!("FullyConnected {rows}x{} -> {}", w.k, w.n)
+            }
+            Op::Pad { dims, out, .. } => format!("Pad {dims:?} -> {out:?}"),
+            Op::Resize {
+                ih, iw, c, oh, ow, ..
+            } => {
+                format!("ResizeBilinear {ih}x{iw}x{c} -> {oh}x{ow}")
+            }
+            Op::Binary { bc, .. } | Op::Prelu { bc, .. } => {
+                format!("{:?} {bc:?}", self.kind())
+            }
+            _ => format!("{:?}", self.kind()),
         }
     }
 }
@@ -611,6 +690,7 @@ pub(crate) fn load(bytes: &[u8]) -> Result<(Graph, Vec<Vec<f32>>), ModelError> {
             ops.push(op);
         }
     }
+    let ops = fuse(ops, &outputs, &mut cx.values);
     let graph = Graph {
         names,
         shapes: cx.shapes,
@@ -619,6 +699,88 @@ pub(crate) fn load(bytes: &[u8]) -> Result<(Graph, Vec<Vec<f32>>), ModelError> {
         ops,
     };
     Ok((graph, cx.values))
+}
+
+/// Folds `CONV_2D → ADD → PRELU` chains (either link optional) into the convolution's store
+/// (BlazePalm's residual blocks; MobileNet's linear bottlenecks end in `CONV_2D → ADD`).
+///
+/// A link is taken when the convolution's (or the add's) output has exactly one reader, not
+/// a graph output, and that reader is an `ADD` of two same-shaped tensors (the other one is
+/// the residual) or a `PRELU` with one slope per output channel. The fused operator runs at
+/// the position of the chain's last member: every tensor it reads is produced before that
+/// position (the convolution's input before its own, the residual and the slopes before
+/// their readers), and nothing else reads the intermediate tensors, whose buffers are freed.
+/// Results are those of the unfused sequence: the store applies the same f32 operations in
+/// the same order.
+fn fuse(ops: Vec<Op>, graph_outputs: &[usize], values: &mut [Vec<f32>]) -> Vec<Op> {
+    let nt = values.len();
+    let mut uses = vec![0usize; nt];
+    let mut reader = vec![usize::MAX; nt];
+    for (i, op) in ops.iter().enumerate() {
+        for t in op.inputs() {
+            uses[t] += 1;
+            reader[t] = i;
+        }
+    }
+    for &t in graph_outputs {
+        uses[t] += 1;
+    }
+    let single = |t: usize| uses[t] == 1 && reader[t] != usize::MAX;
+    let mut slots: Vec<Option<Op>> = ops.into_iter().map(Some).collect();
+    let mut done = vec![false; slots.len()];
+    for i in 0..slots.len() {
+        if done[i] || !matches!(slots[i], Some(Op::Conv { .. })) {
+            continue;
+        }
+        let Some(mut op) = slots[i].take() else {
+            continue;
+        };
+        let mut at = i;
+        if let Op::Conv { y, fused, g, .. } = &mut op {
+            if single(*y) {
+                let j = reader[*y];
+                if let Some(Op::Binary {
+                    kind: OpKind::Add,
+                    a,
+                    b,
+                    y: ya,
+                    bc: Broadcast::Same,
+                    act,
+                }) = slots[j]
+                    && a != b
+                {
+                    fused.residual = Some(if a == *y { b } else { a });
+                    fused.res_act = act;
+                    values[*y] = Vec::new();
+                    *y = ya;
+                    slots[j] = None;
+                    at = j;
+                }
+            }
+            if single(*y) {
+                let j = reader[*y];
+                if let Some(Op::Prelu {
+                    x,
+                    alpha,
+                    y: yp,
+                    bc: Broadcast::Period(period),
+                }) = slots[j]
+                    && x == *y
+                    && alpha != x
+                    && period == g.oc
+                {
+                    fused.alpha = Some(alpha);
+                    values[*y] = Vec::new();
+                    *y = yp;
+                    slots[j] = None;
+                    at = j;
+                }
+            }
+        }
+        slots[at] = Some(op);
+        done[at] = true;
+    }
+    slots.into_iter().flatten().collect()
 }
 
 /// Reads an option (`None` when the options table is absent: all defaults).
@@ -712,7 +874,14 @@ fn build(
             }
             let k = kh * kw * ci;
             let w = PackedB::new(k, o, &bias, |kk, j| w[j * k + kk]);
-            Op::Conv { x, y, w, g, act }
+            Op::Conv {
+                x,
+                y,
+                w,
+                g,
+                act,
+                fused: Fused::NONE,
+            }
         }
         4 => {
             let (x, wt) = (input(0)?, input(1)?);

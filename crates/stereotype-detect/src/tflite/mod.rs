@@ -28,6 +28,7 @@
 //! # let _ = landmarks; Ok(()) }
 //! ```
 
+mod depthwise;
 mod flatbuf;
 pub(crate) mod gemm;
 mod loader;
@@ -227,6 +228,13 @@ impl Model {
     #[must_use]
     pub fn operators(&self) -> Vec<OpKind> {
         self.graph.ops.iter().map(loader::Op::kind).collect()
+    }
+
+    /// One line per operator (as [`Model::operators`]) with the shapes that set its cost,
+    /// e.g. `DepthwiseConv2d 112x112x24 -> 112x112x24 k5x5 s1` (for reading profiles).
+    #[must_use]
+    pub fn operator_summaries(&self) -> Vec<String> {
+        self.graph.ops.iter().map(loader::Op::describe).collect()
     }
 
     /// Runs the graph on `inputs` (one flat NHWC slice per graph input).

@@ -2,7 +2,7 @@
 //! kernels' semantics. Each kernel writes its whole output.
 
 use super::Activation;
-use super::gemm::{self, PackedB};
+use super::gemm::{self, Epilogue, PackedB};
 use super::loader::{Broadcast, Geom, Op, OpKind};
 
 /// Runs one operator, reading its inputs from `values` and replacing its output buffer.
@@ -24,7 +24,21 @@ pub(crate) fn execute(op: &Op, values: &mut [Vec<f32>], scratch: &mut Vec<f32>) 
     let mut out = std::mem::take(&mut values[y]);
     let v = &*values;
     match op {
-        Op::Conv { x, w, g, act, .. } => conv(&v[*x], w, g, *act, scratch, &mut out),
+        Op::Conv {
+            x,
+            w,
+            g,
+            act,
+            fused,
+            ..
+        } => {
+            let ep = Epilogue {
+                residual: fused.residual.map(|t| &v[t][..]),
+                res_act: fused.res_act,
+                alpha: fused.alpha.map(|t| &v[t][..]),
+            };
+            conv(&v[*x], w, g, *act, &ep, scratch, &mut out);
+        }
         Op::Depthwise {
             x,
             w,
@@ -130,40 +144,82 @@ fn conv(
     w: &PackedB,
     g: &Geom,
     act: Activation,
+    ep: &Epilogue<'_>,
     scratch: &mut Vec<f32>,
     out: &mut [f32],
 ) {
     let m = g.oh * g.ow;
     if g.kh == 1 && g.kw == 1 && g.sh == 1 && g.sw == 1 && g.pt == 0 && g.pl == 0 {
-        gemm::gemm(x, g.ic, m, w, act, out);
+        gemm::gemm_ep(x, g.ic, m, w, act, ep, out);
         return;
     }
     let k = g.kh * g.kw * g.ic;
+    // im2col a band of output rows at a time, small enough to stay in L2 while the GEMM
+    // reads it back (the whole 112×112×27 matrix of the first layer is 1.4 MB).
+    let band = (IM2COL_BYTES / 4 / (k * g.ow).max(1)).clamp(1, g.oh.max(1));
     scratch.clear();
-    scratch.resize(m * k, 0.0);
-    for oy in 0..g.oh {
-        for ox in 0..g.ow {
-            let row = &mut scratch[(oy * g.ow + ox) * k..][..k];
-            for ky in 0..g.kh {
-                let iy = (oy * g.sh + ky * g.dh) as isize - g.pt as isize;
-                for kx in 0..g.kw {
-                    let ix = (ox * g.sw + kx * g.dw) as isize - g.pl as isize;
-                    let dst = &mut row[(ky * g.kw + kx) * g.ic..][..g.ic];
-                    if iy >= 0 && (iy as usize) < g.ih && ix >= 0 && (ix as usize) < g.iw {
+    scratch.resize(band * g.ow * k, 0.0);
+    let mut oy0 = 0;
+    while oy0 < g.oh {
+        let oy1 = (oy0 + band).min(g.oh);
+        for oy in oy0..oy1 {
+            for ox in 0..g.ow {
+                let row = &mut scratch[((oy - oy0) * g.ow + ox) * k..][..k];
+                let ix0 = (ox * g.sw) as isize - g.pl as isize;
+                let x_inside = ix0 >= 0 && ix0 as usize + (g.kw - 1) * g.dw < g.iw;
+                for ky in 0..g.kh {
+                    let iy = (oy * g.sh + ky * g.dh) as isize - g.pt as isize;
+                    let dst = &mut row[ky * g.kw * g.ic..][..g.kw * g.ic];
+                    if iy < 0 || iy as usize >= g.ih {
+                        dst.fill(0.0);
+                        continue;
+                    }
+                    if x_inside && g.dw == 1 {
+                        // The kw taps of this filter row are contiguous in the input row.
                         dst.copy_from_slice(
-                            &x[(iy as usize * g.iw + ix as usize) * g.ic..][..g.ic],
+                            &x[(iy as usize * g.iw + ix0 as usize) * g.ic..][..g.kw * g.ic],
                         );
+                        continue;
+                    }
+                    for kx in 0..g.kw {
+                        let ix = (ox * g.sw + kx * g.dw) as isize - g.pl as isize;
+                        let dst = &mut row[(ky * g.kw + kx) * g.ic..][..g.ic];
+                        if iy >= 0 && (iy as usize) < g.ih && ix >= 0 && (ix as usize) < g.iw {
+                            dst.copy_from_slice(
+                                &x[(iy as usize * g.iw + ix as usize) * g.ic..][..g.ic],
+                            );
+                        } else {
+                            dst.fill(0.0);
+                        }
                     }
                 }
             }
         }
+        let rows = (oy1 - oy0) * g.ow;
+        let first = oy0 * g.ow * g.oc;
+        let band_ep = Epilogue {
+            residual: ep.residual.map(|r| r.get(first..).unwrap_or_default()),
+            ..*ep
+        };
+        gemm::gemm_ep(
+            scratch,
+            k,
+            rows,
+            w,
+            act,
+            &band_ep,
+            &mut out[first..][..rows * g.oc],
+        );
+        oy0 = oy1;
     }
-    gemm::gemm(scratch, k, m, w, act, out);
 }
+
+/// Bytes of im2col rows built per GEMM call.
+const IM2COL_BYTES: usize = 192 * 1024;
 
 /// Valid filter taps `[lo, hi)` along one axis for output `o` (no branch in the tap loop).
 #[inline]
-fn taps(o: usize, s: usize, d: usize, pad: usize, k: usize, n: usize) -> (usize, usize) {
+pub(crate) fn taps(o: usize, s: usize, d: usize, pad: usize, k: usize, n: usize) -> (usize, usize) {
     let start = (o * s) as isize - pad as isize;
     let mut lo = 0;
     while lo < k && start + ((lo * d) as isize) < 0 {
@@ -190,8 +246,8 @@ fn depthwise(
     if mult == 1 {
         #[cfg(target_arch = "x86_64")]
         if super::cpu_has_avx2_fma() {
-            // SAFETY: AVX2 and FMA were detected at run time; the kernel uses safe indexing.
-            unsafe { depthwise1_avx2(x, w, bias, g, act, out) };
+            // SAFETY: AVX2 and FMA were detected at run time (the kernel's only requirement).
+            unsafe { super::depthwise::depthwise1_avx2(x, w, bias, g, act, out) };
             return;
         }
         depthwise1(x, w, bias, g, act, out);
@@ -225,7 +281,14 @@ fn depthwise(
 }
 
 /// The scalar depthwise kernel (multiplier 1), the oracle of the AVX2 one.
-fn depthwise1(x: &[f32], w: &[f32], bias: &[f32], g: &Geom, act: Activation, out: &mut [f32]) {
+pub(crate) fn depthwise1(
+    x: &[f32],
+    w: &[f32],
+    bias: &[f32],
+    g: &Geom,
+    act: Activation,
+    out: &mut [f32],
+) {
     let c = g.oc;
     let (lo, hi) = act.bounds();
     for oy in 0..g.oh {
@@ -247,104 +310,6 @@ fn depthwise1(x: &[f32], w: &[f32], bias: &[f32], g: &Geom, act: Activation, out
             }
             for v in o.iter_mut() {
                 *v = v.max(lo).min(hi);
-            }
-        }
-    }
-}
-
-/// The AVX2+FMA depthwise kernel (multiplier 1): per output pixel, channels in blocks of 32
-/// and 8 held in registers across the filter taps; a scalar tail for `c % 8`. Differs from
-/// the scalar kernel by FMA rounding only.
-///
-/// # Safety
-/// The caller must have checked at run time that the CPU has AVX2 and FMA.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn depthwise1_avx2(
-    x: &[f32],
-    w: &[f32],
-    bias: &[f32],
-    g: &Geom,
-    act: Activation,
-    out: &mut [f32],
-) {
-    use std::arch::x86_64::*;
-    let c = g.oc;
-    let (lo, hi) = act.bounds();
-    let (vlo, vhi) = (_mm256_set1_ps(lo), _mm256_set1_ps(hi));
-    if x.len() < g.ih * g.iw * c
-        || w.len() < g.kh * g.kw * c
-        || bias.len() < c
-        || out.len() < g.oh * g.ow * c
-    {
-        debug_assert!(false, "depthwise buffers shorter than the geometry");
-        return;
-    }
-    let (xp, wp, bp) = (x.as_ptr(), w.as_ptr(), bias.as_ptr());
-    for oy in 0..g.oh {
-        let (ylo, yhi) = taps(oy, g.sh, g.dh, g.pt, g.kh, g.ih);
-        for ox in 0..g.ow {
-            let (xlo, xhi) = taps(ox, g.sw, g.dw, g.pl, g.kw, g.iw);
-            let op = out[(oy * g.ow + ox) * c..][..c].as_mut_ptr();
-            let mut cb = 0;
-            // SAFETY (whole block): every offset is `pixel * c + channel` with the pixel inside
-            // the tensor (tap ranges from `taps`) and channel + 8 <= c (or < c in the tail), or
-            // `tap * c + channel` with tap < kh * kw: within the lengths checked above.
-            unsafe {
-                while cb + 32 <= c {
-                    let mut acc = [_mm256_setzero_ps(); 4];
-                    for (j, a) in acc.iter_mut().enumerate() {
-                        *a = _mm256_loadu_ps(bp.add(cb + 8 * j));
-                    }
-                    for ky in ylo..yhi {
-                        let iy = oy * g.sh + ky * g.dh - g.pt;
-                        for kx in xlo..xhi {
-                            let ix = ox * g.sw + kx * g.dw - g.pl;
-                            let xq = xp.add((iy * g.iw + ix) * c + cb);
-                            let wq = wp.add((ky * g.kw + kx) * c + cb);
-                            for (j, a) in acc.iter_mut().enumerate() {
-                                *a = _mm256_fmadd_ps(
-                                    _mm256_loadu_ps(xq.add(8 * j)),
-                                    _mm256_loadu_ps(wq.add(8 * j)),
-                                    *a,
-                                );
-                            }
-                        }
-                    }
-                    for (j, a) in acc.iter().enumerate() {
-                        _mm256_storeu_ps(
-                            op.add(cb + 8 * j),
-                            _mm256_min_ps(_mm256_max_ps(*a, vlo), vhi),
-                        );
-                    }
-                    cb += 32;
-                }
-                while cb + 8 <= c {
-                    let mut a = _mm256_loadu_ps(bp.add(cb));
-                    for ky in ylo..yhi {
-                        let iy = oy * g.sh + ky * g.dh - g.pt;
-                        for kx in xlo..xhi {
-                            let ix = ox * g.sw + kx * g.dw - g.pl;
-                            let xq = xp.add((iy * g.iw + ix) * c + cb);
-                            let wq = wp.add((ky * g.kw + kx) * c + cb);
-                            a = _mm256_fmadd_ps(_mm256_loadu_ps(xq), _mm256_loadu_ps(wq), a);
-                        }
-                    }
-                    _mm256_storeu_ps(op.add(cb), _mm256_min_ps(_mm256_max_ps(a, vlo), vhi));
-                    cb += 8;
-                }
-                for ch in cb..c {
-                    let mut a = *bp.add(ch);
-                    for ky in ylo..yhi {
-                        let iy = oy * g.sh + ky * g.dh - g.pt;
-                        for kx in xlo..xhi {
-                            let ix = ox * g.sw + kx * g.dw - g.pl;
-                            a += *xp.add((iy * g.iw + ix) * c + ch)
-                                * *wp.add((ky * g.kw + kx) * c + ch);
-                        }
-                    }
-                    *op.add(ch) = a.max(lo).min(hi);
-                }
             }
         }
     }
