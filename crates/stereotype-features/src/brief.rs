@@ -76,9 +76,82 @@ impl Pattern {
     }
 }
 
+/// The pattern in structure-of-arrays form, for the AVX2 kernel (8 tests per vector). Only a
+/// pattern of exactly [`N_TESTS`] pairs has one.
+#[derive(Clone, Debug)]
+pub(crate) struct PatternSoa {
+    ax: [f32; N_TESTS],
+    ay: [f32; N_TESTS],
+    bx: [f32; N_TESTS],
+    by: [f32; N_TESTS],
+}
+
+impl PatternSoa {
+    /// The transposed `pattern`, or `None` when it does not have [`N_TESTS`] pairs or has a
+    /// coordinate beyond ±2²⁰ (the kernel's i32 rounding then cannot overflow).
+    pub(crate) fn new(pattern: &Pattern) -> Option<Box<Self>> {
+        let small = |v: f32| v.abs() <= (1u32 << 20) as f32;
+        if pattern.pairs.len() != N_TESTS || !pattern.pairs.iter().flatten().all(|&v| small(v)) {
+            return None;
+        }
+        let mut s = Box::new(Self {
+            ax: [0.0; N_TESTS],
+            ay: [0.0; N_TESTS],
+            bx: [0.0; N_TESTS],
+            by: [0.0; N_TESTS],
+        });
+        for (i, p) in pattern.pairs.iter().enumerate() {
+            (s.ax[i], s.ay[i], s.bx[i], s.by[i]) = (p[0], p[1], p[2], p[3]);
+        }
+        Some(s)
+    }
+}
+
 /// The descriptor at integer centre `(cx, cy)` of the smoothed image, with the pattern rotated by
 /// `angle_rad` (0 for plain BRIEF). The caller guarantees a margin of `PATTERN_RADIUS + 1` px.
+///
+/// Runs the AVX2 kernel when the CPU has it and `soa` (the transposed `pattern`) is given, else
+/// the scalar reference; both give the same bits (tested below).
 pub(crate) fn describe_at(
+    smooth: &ImageView<'_, u8>,
+    pattern: &Pattern,
+    soa: Option<&PatternSoa>,
+    cx: usize,
+    cy: usize,
+    angle_rad: f32,
+) -> Descriptor {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(soa) = soa {
+        if crate::have_avx2() {
+            // SAFETY: AVX2 support was probed at runtime (have_avx2).
+            if let Some(d) = unsafe { describe_at_avx2(smooth, soa, cx, cy, angle_rad) } {
+                return d;
+            }
+        }
+    }
+    let _ = soa;
+    describe_at_scalar(smooth, pattern, cx, cy, angle_rad)
+}
+
+/// Side of the square neighbourhood the kernels copy (`2·PATCH_RADIUS + 1`).
+const PATCH: usize = 2 * PATCH_RADIUS + 1;
+
+/// Copies the `PATCH × PATCH` neighbourhood of `(cx, cy)` into `patch` (row-major, stride
+/// `PATCH`); the bytes after `PATCH²` are left as they are.
+#[inline(always)]
+fn copy_patch(smooth: &ImageView<'_, u8>, cx: usize, cy: usize, patch: &mut [u8]) {
+    const R: usize = PATCH_RADIUS;
+    for (j, dst) in patch[..PATCH * PATCH].chunks_exact_mut(PATCH).enumerate() {
+        let row = smooth.row(cy + j - R);
+        let src: &[u8; PATCH] = row[cx - R..cx - R + PATCH]
+            .try_into()
+            .unwrap_or(&[0; PATCH]);
+        dst.copy_from_slice(src);
+    }
+}
+
+/// Scalar reference of [`describe_at`].
+pub(crate) fn describe_at_scalar(
     smooth: &ImageView<'_, u8>,
     pattern: &Pattern,
     cx: usize,
@@ -88,13 +161,10 @@ pub(crate) fn describe_at(
     // Copy the (2·16 + 1)² neighbourhood once, then index it flat: a rotated pattern point
     // stays within radius 15 (rotation keeps the norm, rounding cannot pass 15).
     const R: usize = PATCH_RADIUS;
-    const P: usize = 2 * R + 1;
+    const P: usize = PATCH;
     let (s, c) = angle_rad.sin_cos();
     let mut patch = [0u8; P * P];
-    for (j, dst) in patch.chunks_exact_mut(P).enumerate() {
-        let row = smooth.row(cy + j - R);
-        dst.copy_from_slice(&row[cx - R..=cx + R]);
-    }
+    copy_patch(smooth, cx, cy, &mut patch);
     // Direct sampling, for a caller's pattern wider than the default.
     let direct = |x: f32, y: f32| -> u8 {
         let dx = round_half_away(x * c - y * s);
@@ -132,8 +202,106 @@ pub(crate) fn describe_at(
     d
 }
 
+/// AVX2 kernel of [`describe_at`]: 8 tests per step. The rotated coordinates are computed with
+/// the same f32 operations as the scalar code (a multiply each, then one add or subtract; no
+/// fused multiply-add) and rounded half away from zero exactly as [`round_half_away`], so the
+/// sampled pixels, and the bits, are the scalar ones. Returns `None` (the caller then runs the
+/// scalar code) when a rotated point falls outside the copied patch, which the default pattern
+/// never does.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn describe_at_avx2(
+    smooth: &ImageView<'_, u8>,
+    soa: &PatternSoa,
+    cx: usize,
+    cy: usize,
+    angle_rad: f32,
+) -> Option<Descriptor> {
+    use std::arch::x86_64::*;
+    const P: usize = PATCH;
+    let (s, c) = angle_rad.sin_cos();
+    let mut patch = [0u8; P * P];
+    copy_patch(smooth, cx, cy, &mut patch);
+    let vs = _mm256_set1_ps(s);
+    let vc = _mm256_set1_ps(c);
+    let r = _mm256_set1_epi32(PATCH_RADIUS as i32);
+    let pv = _mm256_set1_epi32(P as i32);
+    let lo = _mm256_set1_epi32(-1);
+    let hi = _mm256_set1_epi32(P as i32);
+    // round_half_away on 8 lanes: truncate, then add trunc(2·f) of the exact remainder
+    // f = v − trunc(v) ∈ (−1, 1): doubling is exact, and trunc(2f) is 1 iff f ≥ ½, −1 iff
+    // f ≤ −½, else 0, the scalar's step.
+    let round = |v: __m256| {
+        let t = _mm256_cvttps_epi32(v);
+        let f = _mm256_sub_ps(v, _mm256_cvtepi32_ps(t));
+        _mm256_add_epi32(t, _mm256_cvttps_epi32(_mm256_add_ps(f, f)))
+    };
+    // Patch index of the rotated points (x, y), and the lanes outside the patch.
+    let index = |x: __m256, y: __m256| {
+        let ix = _mm256_add_epi32(
+            round(_mm256_sub_ps(_mm256_mul_ps(x, vc), _mm256_mul_ps(y, vs))),
+            r,
+        );
+        let iy = _mm256_add_epi32(
+            round(_mm256_add_ps(_mm256_mul_ps(x, vs), _mm256_mul_ps(y, vc))),
+            r,
+        );
+        let inside = _mm256_and_si256(
+            _mm256_and_si256(_mm256_cmpgt_epi32(ix, lo), _mm256_cmpgt_epi32(hi, ix)),
+            _mm256_and_si256(_mm256_cmpgt_epi32(iy, lo), _mm256_cmpgt_epi32(hi, iy)),
+        );
+        (_mm256_add_epi32(_mm256_mullo_epi32(iy, pv), ix), inside)
+    };
+    // Pass 1: the patch indices of all points, 8 tests per step.
+    let mut ia = [0u16; N_TESTS];
+    let mut ib = [0u16; N_TESTS];
+    let mut inside = _mm256_set1_epi32(-1);
+    for g in 0..N_TESTS / 8 {
+        let o = 8 * g;
+        // SAFETY: o + 8 <= N_TESTS, the length of every coordinate and index array; the
+        // 16-byte stores write ia[o .. o + 8] and ib[o .. o + 8].
+        unsafe {
+            let (va, in_a) = index(
+                _mm256_loadu_ps(soa.ax.as_ptr().add(o)),
+                _mm256_loadu_ps(soa.ay.as_ptr().add(o)),
+            );
+            let (vb, in_b) = index(
+                _mm256_loadu_ps(soa.bx.as_ptr().add(o)),
+                _mm256_loadu_ps(soa.by.as_ptr().add(o)),
+            );
+            inside = _mm256_and_si256(inside, _mm256_and_si256(in_a, in_b));
+            // Indices of inside lanes are < P² < 2¹⁵: packing to u16 keeps them (the others
+            // are never used).
+            let pack = |v: __m256i| {
+                _mm_packus_epi32(_mm256_castsi256_si128(v), _mm256_extracti128_si256::<1>(v))
+            };
+            _mm_storeu_si128(ia.as_mut_ptr().add(o) as *mut __m128i, pack(va));
+            _mm_storeu_si128(ib.as_mut_ptr().add(o) as *mut __m128i, pack(vb));
+        }
+    }
+    if _mm256_movemask_epi8(inside) != -1 {
+        return None;
+    }
+    // Pass 2: the comparisons (every index is inside the patch; indexing stays checked).
+    let mut d = [0u64; 4];
+    for (w, (a8, b8)) in d
+        .iter_mut()
+        .zip(ia.chunks_exact(64).zip(ib.chunks_exact(64)))
+    {
+        let mut word = 0u64;
+        for (j, (&a, &b)) in a8.iter().zip(b8).enumerate() {
+            word |= u64::from(patch[usize::from(a)] < patch[usize::from(b)]) << j;
+        }
+        *w = word;
+    }
+    Some(d)
+}
+
 /// Half-width of the neighbourhood [`describe_at`] copies (`PATTERN_RADIUS + 1`).
-const PATCH_RADIUS: usize = 16;
+pub(crate) const PATCH_RADIUS: usize = 16;
 
 /// `v.round() as isize` (half away from zero) without the libm call `f32::round` becomes on
 /// x86-64 without SSE4.1: truncate, then step by one when the exact remainder `v − trunc(v)`
@@ -163,6 +331,7 @@ pub fn brief(
     pattern: &Pattern,
 ) -> (Vec<crate::KeyPoint>, Vec<Descriptor>) {
     let smooth = crate::imgops::gaussian7(img);
+    let soa = PatternSoa::new(pattern);
     let (w, h) = (img.width(), img.height());
     let mut kps = Vec::new();
     let mut desc = Vec::new();
@@ -173,6 +342,7 @@ pub fn brief(
             desc.push(describe_at(
                 &smooth.view(),
                 pattern,
+                soa.as_deref(),
                 x as usize,
                 y as usize,
                 0.0,
@@ -229,6 +399,8 @@ mod tests {
     fn describe_at_equals_direct_sampling() {
         let img = stereotype_testkit::textured_gray(60, 60, 9);
         let p = Pattern::gaussian();
+        let soa = PatternSoa::new(&p);
+        assert!(soa.is_some());
         for k in 0..720 {
             let angle = (k as f32) * std::f32::consts::PI / 360.0;
             let (s, c) = angle.sin_cos();
@@ -243,9 +415,14 @@ mod tests {
                 want[i >> 6] |= u64::from(bit) << (i & 63);
             }
             assert_eq!(
-                describe_at(&img.view(), &p, 29, 30, angle),
+                describe_at_scalar(&img.view(), &p, 29, 30, angle),
                 want,
                 "angle {angle}"
+            );
+            assert_eq!(
+                describe_at(&img.view(), &p, soa.as_deref(), 29, 30, angle),
+                want,
+                "angle {angle} (dispatched)"
             );
         }
     }
@@ -258,9 +435,59 @@ mod tests {
         let rot =
             stereotype_core::Image::<u8>::from_fn(41, 41, |x, y| *img.get(y, 40 - x).unwrap_or(&0));
         let p = Pattern::gaussian();
-        let a = describe_at(&img.view(), &p, 20, 20, 0.0);
-        let b = describe_at(&rot.view(), &p, 20, 20, std::f32::consts::FRAC_PI_2);
+        let a = describe_at_scalar(&img.view(), &p, 20, 20, 0.0);
+        let b = describe_at_scalar(&rot.view(), &p, 20, 20, std::f32::consts::FRAC_PI_2);
         let dist: u32 = a.iter().zip(&b).map(|(x, y)| (x ^ y).count_ones()).sum();
         assert_eq!(dist, 0);
+    }
+
+    /// The AVX2 kernel equals the scalar reference bit for bit at many angles (continuous,
+    /// and the multiples of 7.5° where rotated points land on exact half-integers), on
+    /// texture and saturated images; a wide pattern makes it decline (`None`).
+    #[test]
+    fn avx2_describe_matches_scalar() {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if !std::is_x86_feature_detected!("avx2") {
+                return;
+            }
+            let tex = stereotype_testkit::textured_gray(70, 64, 21);
+            let checker = stereotype_core::Image::<u8>::from_fn(70, 64, |x, y| {
+                if (x / 2 + y / 3) % 2 == 0 { 255 } else { 0 }
+            });
+            let pats = [
+                Pattern::gaussian(),
+                Pattern::gaussian_with(7, 31.0 / 5.0, PATTERN_RADIUS),
+            ];
+            for p in &pats {
+                let soa = PatternSoa::new(p).expect("256 pairs");
+                for img in [&tex, &checker] {
+                    for k in 0..2000 {
+                        let angle = if k % 2 == 0 {
+                            (k as f32) * 0.003_141_6 - 3.2
+                        } else {
+                            (k as f32) * std::f32::consts::PI / 24.0
+                        };
+                        let (cx, cy) = (17 + k % 37, 17 + (k / 37) % 30);
+                        let want = describe_at_scalar(&img.view(), p, cx, cy, angle);
+                        // SAFETY: AVX2 was detected above.
+                        let got = unsafe { describe_at_avx2(&img.view(), &soa, cx, cy, angle) };
+                        assert_eq!(got, Some(want), "angle {angle} at ({cx}, {cy})");
+                    }
+                }
+            }
+            // Points at radius 20 leave the 33 × 33 patch: the kernel declines.
+            let wide = Pattern {
+                pairs: vec![[20.0, 0.0, 0.0, 1.0]; N_TESTS],
+            };
+            let soa = PatternSoa::new(&wide).expect("256 pairs");
+            // SAFETY: AVX2 was detected above.
+            let got = unsafe { describe_at_avx2(&tex.view(), &soa, 32, 32, 0.3) };
+            assert_eq!(got, None);
+            assert_eq!(
+                describe_at(&tex.view(), &wide, Some(&soa), 32, 32, 0.3),
+                describe_at_scalar(&tex.view(), &wide, 32, 32, 0.3)
+            );
+        }
     }
 }

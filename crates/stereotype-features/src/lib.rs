@@ -43,3 +43,18 @@ pub use crate::keypoint::{KeyPoint, retain_best};
 pub use crate::lsh::{LshIndex, LshParams};
 pub use crate::matcher::{Match, hamming, knn_hamming, ratio_test};
 pub use crate::orb::{Orb, OrbParams};
+
+/// Whether the CPU has AVX2, probed once (every kernel dispatcher of the crate asks here).
+pub(crate) fn have_avx2() -> bool {
+    static F: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *F.get_or_init(|| {
+        #[cfg(target_arch = "x86_64")]
+        {
+            std::is_x86_feature_detected!("avx2")
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            false
+        }
+    })
+}

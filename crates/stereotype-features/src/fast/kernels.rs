@@ -6,6 +6,56 @@
 //! corner). The score is OpenCV's `cornerScore<16>`: the largest threshold at which the pixel is
 //! still a corner, i.e. `max over the 16 arcs of 9 contiguous circle pixels of
 //! min |centre - p|` minus one (strict comparisons, as `cv::FAST`).
+//!
+//! The suppression kernels (`nms_row_*`) turn three score rows into the keypoints of the
+//! middle one.
+
+use crate::KeyPoint;
+
+/// `[f(0), f(1), …, f(15)]` written out, so the circle loops are straight-line code with
+/// constant indices (LLVM keeps a 16-step loop over the circle table rolled, through memory).
+#[cfg(target_arch = "x86_64")]
+macro_rules! unroll16 {
+    ($f:expr) => {{
+        let f = $f;
+        [
+            f(0),
+            f(1),
+            f(2),
+            f(3),
+            f(4),
+            f(5),
+            f(6),
+            f(7),
+            f(8),
+            f(9),
+            f(10),
+            f(11),
+            f(12),
+            f(13),
+            f(14),
+            f(15),
+        ]
+    }};
+}
+
+/// `[f(0), …, f(3)]` written out (see [`unroll16`]).
+#[cfg(target_arch = "x86_64")]
+macro_rules! unroll4 {
+    ($f:expr) => {{
+        let f = $f;
+        [f(0), f(1), f(2), f(3)]
+    }};
+}
+
+/// `[f(0), …, f(7)]` written out (see [`unroll16`]).
+#[cfg(target_arch = "x86_64")]
+macro_rules! unroll8 {
+    ($f:expr) => {{
+        let f = $f;
+        [f(0), f(1), f(2), f(3), f(4), f(5), f(6), f(7)]
+    }};
+}
 
 /// Bresenham circle of radius 3 as `(dx, dy)`, in the cyclic order of OpenCV's `offsets16`.
 pub(crate) const CIRCLE: [(i32, i32); 16] = [
@@ -113,7 +163,14 @@ pub(crate) fn score_row_scalar(rows: &[&[u8]; 7], threshold: u8, out: &mut [u8])
 pub(crate) unsafe fn score_row_avx2(rows: &[&[u8]; 7], threshold: u8, out: &mut [u8]) {
     use std::arch::x86_64::*;
     let w = rows[3].len();
-    out[..w].fill(0);
+    let out = &mut out[..w];
+    if w < 38 {
+        out.fill(0);
+    } else {
+        // Columns 3 .. w − 3 are all stored below (a zero vector where nothing is a corner).
+        out[..3].fill(0);
+        out[w - 3..].fill(0);
+    }
     if w < 7 {
         return;
     }
@@ -123,27 +180,37 @@ pub(crate) unsafe fn score_row_avx2(rows: &[&[u8]; 7], threshold: u8, out: &mut 
     let tv = _mm256_set1_epi8(threshold as i8);
     let one = _mm256_set1_epi8(1);
     let zero = _mm256_setzero_si256();
-    /// Per-lane maximum over the 16 arcs of 9 of the arc minimum of `x`.
-    #[inline(always)]
-    fn best_arc(x: &[__m256i; 16]) -> __m256i {
-        // SAFETY (of the intrinsics): only reached from the AVX2 function below.
+    // Per-lane maximum over the 16 arcs of 9 of the arc minimum of `x`, in 47 operations:
+    // the arcs starting at `j − 1` and `j` (j odd) share `x[j ..= j + 7]`, so the larger of
+    // their minima is `min(min x[j ..= j + 7], max(x[j − 1], x[j + 8]))`, and only the eight
+    // 8-minima at odd `j` are needed (built by doubling from odd starts).
+    // A closure, not a nested fn: it inherits this function's AVX2 target feature, so the
+    // intrinsics inline.
+    let best_arc = |x: &[__m256i; 16]| -> __m256i {
+        // SAFETY (of the intrinsics): this closure is only called in this AVX2 function.
+        #[allow(unused_unsafe)]
         unsafe {
-            let mut m2 = [_mm256_setzero_si256(); 16];
-            for i in 0..16 {
-                m2[i] = _mm256_min_epu8(x[i], x[(i + 1) & 15]);
-            }
-            let mut m4 = [_mm256_setzero_si256(); 16];
-            for i in 0..16 {
-                m4[i] = _mm256_min_epu8(m2[i], m2[(i + 2) & 15]);
-            }
-            let mut best = _mm256_setzero_si256();
-            for i in 0..16 {
-                let m8 = _mm256_min_epu8(m4[i], m4[(i + 4) & 15]);
-                best = _mm256_max_epu8(best, _mm256_min_epu8(m8, x[(i + 8) & 15]));
-            }
-            best
+            let odd = |i: usize| 2 * i + 1;
+            let m2: [__m256i; 8] =
+                unroll8!(|i: usize| _mm256_min_epu8(x[odd(i)], x[(odd(i) + 1) & 15]));
+            // m4[i] = min x[j ..= j + 3], j = 2i + 1 (m2 at j + 2 is m2[i + 1]).
+            let m4: [__m256i; 8] = unroll8!(|i: usize| _mm256_min_epu8(m2[i], m2[(i + 1) & 7]));
+            let arcs: [__m256i; 8] = unroll8!(|i: usize| {
+                let j = odd(i);
+                let m8 = _mm256_min_epu8(m4[i], m4[(i + 2) & 7]);
+                let ends = _mm256_max_epu8(x[j - 1], x[(j + 8) & 15]);
+                _mm256_min_epu8(m8, ends)
+            });
+            let a = [
+                _mm256_max_epu8(arcs[0], arcs[4]),
+                _mm256_max_epu8(arcs[1], arcs[5]),
+                _mm256_max_epu8(arcs[2], arcs[6]),
+                _mm256_max_epu8(arcs[3], arcs[7]),
+            ];
+            _mm256_max_epu8(_mm256_max_epu8(a[0], a[2]), _mm256_max_epu8(a[1], a[3]))
         }
-    }
+    };
+    let rp: [*const u8; 7] = std::array::from_fn(|i| rows[i].as_ptr());
     let mut x = 3usize;
     // Loads read columns x-3 ..= x+31+3, so x + 35 <= w. The last vector is moved left to end
     // at column w - 4 (it overlaps the previous one and rewrites the same scores) instead of
@@ -162,49 +229,54 @@ pub(crate) unsafe fn score_row_avx2(rows: &[&[u8]; 7], threshold: u8, out: &mut 
         // slice `out[..w]` above).
         unsafe {
             let ld = |r: usize, dx: i32| {
-                _mm256_loadu_si256(rows[r].as_ptr().add((x as i32 + dx) as usize) as *const __m256i)
+                _mm256_loadu_si256(rp[r].add((x as i32 + dx) as usize) as *const __m256i)
             };
             let v = ld(3, 0);
             // Quick reject: an arc of 9 contains one of {0, 8} and one of {4, 12}; a lane
-            // is a candidate when those differences exceed t on one side.
-            let gt_t = |d: __m256i| {
-                // d > t  ⇔  (d − t)⁺ ≠ 0.
-                _mm256_xor_si256(
-                    _mm256_cmpeq_epi8(_mm256_subs_epu8(d, tv), zero),
-                    _mm256_set1_epi8(-1),
-                )
-            };
-            let compass = [0usize, 4, 8, 12].map(|k| {
+            // is a candidate when, on one side, max(diff₀, diff₈) and max(diff₄, diff₁₂)
+            // both exceed t, i.e. their minimum does: (min − t)⁺ ≠ 0.
+            // (No `array::map` here: its closure is called from core code compiled without
+            // AVX2, where the intrinsics cannot inline.)
+            let cmp = |k: usize| {
                 let (dx, dy) = CIRCLE[k];
                 ld((3 + dy) as usize, dx)
-            });
-            let cb = compass.map(|p| gt_t(_mm256_subs_epu8(p, v)));
-            let cd = compass.map(|p| gt_t(_mm256_subs_epu8(v, p)));
-            let cand_b =
-                _mm256_and_si256(_mm256_or_si256(cb[0], cb[2]), _mm256_or_si256(cb[1], cb[3]));
-            let cand_d =
-                _mm256_and_si256(_mm256_or_si256(cd[0], cd[2]), _mm256_or_si256(cd[1], cd[3]));
-            if _mm256_movemask_epi8(_mm256_or_si256(cand_b, cand_d)) != 0 {
-                let mut b = [zero; 16];
-                let mut d = [zero; 16];
-                for (k, &(dx, dy)) in CIRCLE.iter().enumerate() {
-                    let p = ld((3 + dy) as usize, dx);
-                    b[k] = _mm256_subs_epu8(p, v);
-                    d[k] = _mm256_subs_epu8(v, p);
-                }
+            };
+            let compass = [cmp(0), cmp(4), cmp(8), cmp(12)];
+            let cb = unroll4!(|i: usize| _mm256_subs_epu8(compass[i], v));
+            let cd = unroll4!(|i: usize| _mm256_subs_epu8(v, compass[i]));
+            let qb = _mm256_min_epu8(_mm256_max_epu8(cb[0], cb[2]), _mm256_max_epu8(cb[1], cb[3]));
+            let qd = _mm256_min_epu8(_mm256_max_epu8(cd[0], cd[2]), _mm256_max_epu8(cd[1], cd[3]));
+            let q = _mm256_subs_epu8(_mm256_max_epu8(qb, qd), tv);
+            let mut res = zero;
+            if _mm256_movemask_epi8(_mm256_cmpeq_epi8(q, zero)) != -1 {
+                let p: [__m256i; 16] = unroll16!(|k: usize| {
+                    let (dx, dy) = CIRCLE[k];
+                    ld((3 + dy) as usize, dx)
+                });
+                let b: [__m256i; 16] = unroll16!(|k: usize| _mm256_subs_epu8(p[k], v));
+                let d: [__m256i; 16] = unroll16!(|k: usize| _mm256_subs_epu8(v, p[k]));
                 // Second test: an arc of 9 contains one pixel of every opposite pair
-                // (k, k + 8), so a bright corner has b > t on one of each pair. `reject` lanes
-                // have a pair with both ≤ t; when every lane is rejected on one side, that
-                // side's arc minimum is ≤ t everywhere and cannot change the corner decision
-                // or the score (see above), so it is skipped.
-                let le_t = |x: __m256i| _mm256_cmpeq_epi8(_mm256_subs_epu8(x, tv), zero);
-                let (mut rej_b, mut rej_d) = (zero, zero);
-                for k in 0..8 {
-                    rej_b = _mm256_or_si256(rej_b, _mm256_and_si256(le_t(b[k]), le_t(b[k + 8])));
-                    rej_d = _mm256_or_si256(rej_d, _mm256_and_si256(le_t(d[k]), le_t(d[k + 8])));
-                }
-                let any_b = _mm256_movemask_epi8(rej_b) != -1;
-                let any_d = _mm256_movemask_epi8(rej_d) != -1;
+                // (k, k + 8), so a bright corner has b > t on one of each pair. Lanes with a
+                // pair both ≤ t are rejected on that side; when every lane is rejected on one
+                // side, that side's arc minimum is ≤ t everywhere and cannot change the
+                // corner decision or the score (see above), so it is skipped.
+                let pair_min = |x: &[__m256i; 16]| {
+                    let m: [__m256i; 8] = unroll8!(|k: usize| _mm256_max_epu8(x[k], x[k + 8]));
+                    let m = [
+                        _mm256_min_epu8(m[0], m[4]),
+                        _mm256_min_epu8(m[1], m[5]),
+                        _mm256_min_epu8(m[2], m[6]),
+                        _mm256_min_epu8(m[3], m[7]),
+                    ];
+                    _mm256_min_epu8(_mm256_min_epu8(m[0], m[2]), _mm256_min_epu8(m[1], m[3]))
+                };
+                let (pb, pd) = (pair_min(&b), pair_min(&d));
+                // A lane survives on one side iff every pair has a difference > t there,
+                // i.e. min over pairs of the pair's maximum > t.
+                let any_b =
+                    _mm256_movemask_epi8(_mm256_cmpeq_epi8(_mm256_subs_epu8(pb, tv), zero)) != -1;
+                let any_d =
+                    _mm256_movemask_epi8(_mm256_cmpeq_epi8(_mm256_subs_epu8(pd, tv), zero)) != -1;
                 if any_b || any_d {
                     let mb = if any_b { best_arc(&b) } else { zero };
                     let md = if any_d { best_arc(&d) } else { zero };
@@ -217,12 +289,10 @@ pub(crate) unsafe fn score_row_avx2(rows: &[&[u8]; 7], threshold: u8, out: &mut 
                     let nonzero =
                         _mm256_xor_si256(_mm256_cmpeq_epi8(m, zero), _mm256_set1_epi8(-1));
                     let keep = _mm256_and_si256(corner, nonzero);
-                    _mm256_storeu_si256(
-                        out.as_mut_ptr().add(x) as *mut __m256i,
-                        _mm256_and_si256(s, keep),
-                    );
+                    res = _mm256_and_si256(s, keep);
                 }
             }
+            _mm256_storeu_si256(out.as_mut_ptr().add(x) as *mut __m256i, res);
         }
         if x == w - 35 {
             x = w - 3;
@@ -243,6 +313,130 @@ pub(crate) unsafe fn score_row_avx2(rows: &[&[u8]; 7], threshold: u8, out: &mut 
         }
         x += 1;
     }
+}
+
+/// The keypoint FAST reports at `(x, y)` with score `s`.
+#[inline]
+fn keypoint(x: usize, y: usize, s: u8) -> KeyPoint {
+    KeyPoint {
+        x: x as f32,
+        y: y as f32,
+        size: 7.0,
+        angle_deg: None,
+        response: f32::from(s),
+        octave: 0,
+    }
+}
+
+/// Scalar NMS of columns `x0 .. x1` of a score row (see [`nms_row_scalar`]).
+#[inline]
+fn nms_range(
+    rows: [&[u8]; 3],
+    y: usize,
+    nonmax: bool,
+    (x0, x1): (usize, usize),
+    out: &mut Vec<KeyPoint>,
+) {
+    let [u, c, d] = rows;
+    for x in x0..x1 {
+        let s = c[x];
+        if s == 0 {
+            continue;
+        }
+        if nonmax {
+            let keep = s > c[x - 1]
+                && s > c[x + 1]
+                && s > u[x - 1]
+                && s > u[x]
+                && s > u[x + 1]
+                && s > d[x - 1]
+                && s > d[x]
+                && s > d[x + 1];
+            if !keep {
+                continue;
+            }
+        }
+        out.push(keypoint(x, y, s));
+    }
+}
+
+/// Scalar reference of the suppression: pushes, in increasing `x`, a keypoint at every column
+/// `x` in `3 .. w − 3` whose score `c[x]` (row `y`) is nonzero and, when `nonmax`, strictly
+/// greater than its 8 neighbours in the rows above (`rows[0]`) and below (`rows[2]`).
+pub(crate) fn nms_row_scalar(rows: [&[u8]; 3], y: usize, nonmax: bool, out: &mut Vec<KeyPoint>) {
+    let w = rows[1].len();
+    if w < 7 {
+        return;
+    }
+    let c = rows[1];
+    // Corners are sparse: skip all-zero runs of 16 scores at once.
+    for (ci, chunk) in c[3..w - 3].chunks(16).enumerate() {
+        if chunk.iter().fold(0u8, |a, &s| a | s) == 0 {
+            continue;
+        }
+        let x0 = 3 + ci * 16;
+        nms_range(rows, y, nonmax, (x0, x0 + chunk.len()), out);
+    }
+}
+
+/// AVX2 suppression, 32 columns per step: equal to [`nms_row_scalar`]. A lane is kept when
+/// `s − max(neighbours)` saturates to nonzero, i.e. `s` exceeds all 8 (which implies `s > 0`);
+/// kept lanes are emitted in increasing order from the bit mask.
+///
+/// # Safety
+/// The CPU must support AVX2 (probed by the caller).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+pub(crate) unsafe fn nms_row_avx2(
+    rows: [&[u8]; 3],
+    y: usize,
+    nonmax: bool,
+    out: &mut Vec<KeyPoint>,
+) {
+    use std::arch::x86_64::*;
+    let w = rows[1].len();
+    if w < 7 {
+        return;
+    }
+    let (u, c, d) = (&rows[0][..w], rows[1], &rows[2][..w]);
+    let end = w - 3;
+    let zero = _mm256_setzero_si256();
+    let mut x = 3usize;
+    // Loads read columns x − 1 ..= x + 32, so x + 33 <= w.
+    while x + 33 <= w {
+        // SAFETY: x >= 3 and x + 33 <= w, so every 32-byte load at x − 1, x or x + 1 lies
+        // inside the three rows, each `w` long (sliced above).
+        let mut mask = unsafe {
+            let ld = |r: &[u8], o: usize| _mm256_loadu_si256(r.as_ptr().add(o) as *const __m256i);
+            let s = ld(c, x);
+            let nz = !(_mm256_movemask_epi8(_mm256_cmpeq_epi8(s, zero)) as u32);
+            if nz == 0 || !nonmax {
+                nz
+            } else {
+                let m = _mm256_max_epu8(
+                    _mm256_max_epu8(
+                        _mm256_max_epu8(ld(c, x - 1), ld(c, x + 1)),
+                        _mm256_max_epu8(ld(u, x - 1), ld(u, x)),
+                    ),
+                    _mm256_max_epu8(
+                        _mm256_max_epu8(ld(u, x + 1), ld(d, x - 1)),
+                        _mm256_max_epu8(ld(d, x), ld(d, x + 1)),
+                    ),
+                );
+                !(_mm256_movemask_epi8(_mm256_cmpeq_epi8(_mm256_subs_epu8(s, m), zero)) as u32)
+            }
+        };
+        if x + 32 > end {
+            mask &= (1u32 << (end - x)) - 1;
+        }
+        while mask != 0 {
+            let xx = x + mask.trailing_zeros() as usize;
+            out.push(keypoint(xx, y, c[xx]));
+            mask &= mask - 1;
+        }
+        x += 32;
+    }
+    nms_range(rows, y, nonmax, (x.min(end), end), out);
 }
 
 #[cfg(test)]
@@ -298,6 +492,67 @@ mod tests {
                         // SAFETY: AVX2 was detected above.
                         unsafe { score_row_avx2(&rows, t, &mut b) };
                         assert_eq!(a, b, "seed {seed} t {t} y {y}");
+                    }
+                }
+            }
+        }
+    }
+
+    /// The AVX2 suppression emits the scalar one's keypoints, in the same order, with and
+    /// without NMS, on score rows of textures (real FAST scores) and of random sparse scores
+    /// with ties, at widths around the 32-column step and the tail.
+    #[test]
+    fn avx2_nms_matches_scalar() {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if !std::is_x86_feature_detected!("avx2") {
+                return;
+            }
+            let mut cases: Vec<Vec<Vec<u8>>> = Vec::new();
+            for (k, w) in [7usize, 20, 35, 36, 37, 38, 39, 40, 67, 68, 69, 100, 640]
+                .into_iter()
+                .enumerate()
+            {
+                let img = stereotype_testkit::textured_gray(w.max(7), 12, 60 + k as u64);
+                let rows: Vec<Vec<u8>> = (3..9)
+                    .map(|y| {
+                        let mut out = vec![0u8; w];
+                        score_row_scalar(&rows_of(&img, y), 5, &mut out);
+                        out
+                    })
+                    .collect();
+                cases.push(rows);
+                // Sparse scores with many equal neighbours (ties are not maxima).
+                let mut seed = 0x9E37_79B9_u64 + k as u64;
+                let mut next = || {
+                    seed ^= seed << 13;
+                    seed ^= seed >> 7;
+                    seed ^= seed << 17;
+                    seed
+                };
+                cases.push(
+                    (0..6)
+                        .map(|_| {
+                            (0..w)
+                                .map(|_| {
+                                    let r = next();
+                                    if r % 3 == 0 { (r >> 8) as u8 % 4 } else { 0 }
+                                })
+                                .collect()
+                        })
+                        .collect(),
+                );
+            }
+            for (ci, rows) in cases.iter().enumerate() {
+                for i in 1..rows.len() - 1 {
+                    let tri = [&rows[i - 1][..], &rows[i][..], &rows[i + 1][..]];
+                    for nonmax in [true, false] {
+                        let mut a = Vec::new();
+                        let mut b = Vec::new();
+                        nms_row_scalar(tri, i, nonmax, &mut a);
+                        // SAFETY: AVX2 was detected above.
+                        unsafe { nms_row_avx2(tri, i, nonmax, &mut b) };
+                        assert_eq!(a, b, "case {ci} row {i} nonmax {nonmax}");
                     }
                 }
             }

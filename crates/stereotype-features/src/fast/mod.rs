@@ -10,16 +10,15 @@
 
 pub(crate) mod kernels;
 
-use std::sync::OnceLock;
-
 use rayon::prelude::*;
 use stereotype_core::ImageView;
 
-use crate::{FeaturesError, KeyPoint};
+use crate::{FeaturesError, KeyPoint, have_avx2};
 
-/// Rows per parallel task. 32 rows of a 1920-wide image is ~60 kB of source: large enough that
-/// task overhead is negligible, small enough to balance two to sixteen threads.
-pub const BAND_ROWS: usize = 32;
+/// Rows per parallel task. 64 rows of a 1920-wide image is ~120 kB of source and scores (in L2);
+/// the two halo rows each band scores again cost 2/64 extra work, and 480 rows still give 8
+/// bands to balance two to eight threads.
+pub const BAND_ROWS: usize = 64;
 
 /// Parameters of [`FastDetector`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -57,20 +56,6 @@ pub enum FastKernel {
     Scalar,
     /// AVX2 when the CPU has it, else scalar.
     Auto,
-}
-
-fn have_avx2() -> bool {
-    static F: OnceLock<bool> = OnceLock::new();
-    *F.get_or_init(|| {
-        #[cfg(target_arch = "x86_64")]
-        {
-            std::is_x86_feature_detected!("avx2")
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            false
-        }
-    })
 }
 
 /// FAST-9 detector owning its per-band score buffers (reused across frames).
@@ -169,41 +154,18 @@ impl FastDetector {
                 }
                 for y in y_start..y_end {
                     let i = y - r0;
-                    let c = &buf[i * w..(i + 1) * w];
-                    let (u, d) = (&buf[(i - 1) * w..i * w], &buf[(i + 1) * w..(i + 2) * w]);
-                    // Corners are sparse: skip all-zero runs of 16 scores at once.
-                    for (ci, chunk) in c[3..w - 3].chunks(16).enumerate() {
-                        if chunk.iter().fold(0u8, |a, &s| a | s) == 0 {
-                            continue;
-                        }
-                        for (j, &s) in chunk.iter().enumerate() {
-                            if s == 0 {
-                                continue;
-                            }
-                            let x = 3 + ci * 16 + j;
-                            if nonmax {
-                                let keep = s > c[x - 1]
-                                    && s > c[x + 1]
-                                    && s > u[x - 1]
-                                    && s > u[x]
-                                    && s > u[x + 1]
-                                    && s > d[x - 1]
-                                    && s > d[x]
-                                    && s > d[x + 1];
-                                if !keep {
-                                    continue;
-                                }
-                            }
-                            v.push(KeyPoint {
-                                x: x as f32,
-                                y: y as f32,
-                                size: 7.0,
-                                angle_deg: None,
-                                response: f32::from(s),
-                                octave: 0,
-                            });
-                        }
+                    let nrows = [
+                        &buf[(i - 1) * w..i * w],
+                        &buf[i * w..(i + 1) * w],
+                        &buf[(i + 1) * w..(i + 2) * w],
+                    ];
+                    #[cfg(target_arch = "x86_64")]
+                    if simd {
+                        // SAFETY: AVX2 support was probed at runtime (have_avx2).
+                        unsafe { kernels::nms_row_avx2(nrows, y, nonmax, &mut v) };
+                        continue;
                     }
+                    kernels::nms_row_scalar(nrows, y, nonmax, &mut v);
                 }
                 v
             })
