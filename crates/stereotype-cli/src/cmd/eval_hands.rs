@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, bail};
-use stereotype_detect::hands::{Hand, HandParams, HandTracker, Handedness, Variant, models};
+use stereotype_detect::hands::{Hand, HandParams, HandTracker, Handedness, Variant};
 use stereotype_layout::Hand as TruthHand;
 use stereotype_sim::{BUILTIN_SCENARIOS, Scenario, Simulator, TipTruth};
 
@@ -250,15 +250,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if !(a.seconds > 0.0 && a.seconds.is_finite()) {
         bail!("--seconds must be positive, got {}", a.seconds);
     }
-    let dir = a.models.clone().unwrap_or_else(models::default_dir);
-    let missing = models::missing(&dir);
-    if !missing.is_empty() {
-        bail!(
-            "the hand models are not in {}: {}",
-            dir.display(),
-            models::FETCH_HINT
-        );
-    }
+    let dir = crate::cmd::hands::models_dir(a.models.as_deref())?;
     let variant = if a.lite { Variant::Lite } else { Variant::Full };
     let params = HandParams {
         palm: variant,

@@ -131,18 +131,27 @@ fn stereo_json(s: &StereoHand) -> serde_json::Value {
     serde_json::json!({"left": s.left, "right": s.right, "row_error_px": s.row_error_px, "points_mm": s.points_mm})
 }
 
-/// Runs `stereotype hands`.
-pub fn run(args: Args) -> anyhow::Result<()> {
-    util_check(&args)?;
-    let dir = args.models.clone().unwrap_or_else(models::default_dir);
-    let missing = models::missing(&dir);
-    if !missing.is_empty() {
+/// The folder of the hand models (`--models`, else $STEREOTYPE_MODELS or the default), checked
+/// to hold all of them.
+///
+/// # Errors
+/// A model file is missing (the message says how to fetch them).
+pub fn models_dir(flag: Option<&Path>) -> anyhow::Result<PathBuf> {
+    let dir = flag.map_or_else(models::default_dir, Path::to_path_buf);
+    if !models::missing(&dir).is_empty() {
         bail!(
             "the hand models are not in {}: {}",
             dir.display(),
             models::FETCH_HINT
         );
     }
+    Ok(dir)
+}
+
+/// Runs `stereotype hands`.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    util_check(&args)?;
+    let dir = models_dir(args.models.as_deref())?;
     let variant = if args.lite {
         Variant::Lite
     } else {

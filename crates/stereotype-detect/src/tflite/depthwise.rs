@@ -265,36 +265,8 @@ unsafe fn interior_block<const KW: usize, const S: usize, const P: usize>(
 #[cfg(all(test, target_arch = "x86_64"))]
 mod tests {
     use super::super::ops::depthwise1;
+    use super::super::ops::tests::geom;
     use super::*;
-
-    fn geom(ih: usize, iw: usize, c: usize, k: usize, s: usize, d: usize, same: bool) -> Geom {
-        let ke = (k - 1) * d + 1;
-        let axis = |i: usize| {
-            if same {
-                let o = i.div_ceil(s);
-                (o, ((o - 1) * s + ke).saturating_sub(i) / 2)
-            } else {
-                ((i - ke) / s + 1, 0)
-            }
-        };
-        let ((oh, pt), (ow, pl)) = (axis(ih), axis(iw));
-        Geom {
-            ih,
-            iw,
-            ic: c,
-            oh,
-            ow,
-            oc: c,
-            kh: k,
-            kw: k,
-            sh: s,
-            sw: s,
-            dh: d,
-            dw: d,
-            pt,
-            pl,
-        }
-    }
 
     /// The AVX2 kernel against the scalar oracle on seeded random shapes: 3×3 and 5×5 at
     /// strides 1 and 2 (the unrolled interior path, with several 8- and 4-pixel blocks on

@@ -476,26 +476,30 @@ fn resize_bilinear(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn g(ih: usize, iw: usize, c: usize, k: usize, s: usize, same: bool) -> Geom {
-        let (oh, pt) = if same {
-            (
-                ih.div_ceil(s),
-                (((ih.div_ceil(s) - 1) * s + k).saturating_sub(ih)) / 2,
-            )
-        } else {
-            ((ih - k) / s + 1, 0)
+    /// The geometry of a `k`×`k` window, stride `s`, dilation `d`, `c` channels in and out,
+    /// SAME (TFLite's padding split) or VALID.
+    pub(crate) fn geom(
+        ih: usize,
+        iw: usize,
+        c: usize,
+        k: usize,
+        s: usize,
+        d: usize,
+        same: bool,
+    ) -> Geom {
+        let ke = (k - 1) * d + 1;
+        let axis = |i: usize| {
+            if same {
+                let o = i.div_ceil(s);
+                (o, ((o - 1) * s + ke).saturating_sub(i) / 2)
+            } else {
+                ((i - ke) / s + 1, 0)
+            }
         };
-        let (ow, pl) = if same {
-            (
-                iw.div_ceil(s),
-                (((iw.div_ceil(s) - 1) * s + k).saturating_sub(iw)) / 2,
-            )
-        } else {
-            ((iw - k) / s + 1, 0)
-        };
+        let ((oh, pt), (ow, pl)) = (axis(ih), axis(iw));
         Geom {
             ih,
             iw,
@@ -507,11 +511,15 @@ mod tests {
             kw: k,
             sh: s,
             sw: s,
-            dh: 1,
-            dw: 1,
+            dh: d,
+            dw: d,
             pt,
             pl,
         }
+    }
+
+    fn g(ih: usize, iw: usize, c: usize, k: usize, s: usize, same: bool) -> Geom {
+        geom(ih, iw, c, k, s, 1, same)
     }
 
     /// A 3×3 SAME depthwise convolution of a one-channel ramp against a hand computation,
