@@ -110,6 +110,11 @@ fn quickstart_report_has_keys_and_sane_values() -> Result<(), Box<dyn std::error
     let p90 = frac("tip_error_p90_px").ok_or("no p90")?;
     assert!(p50 >= 0.0 && p90 >= p50, "p50 {p50}, p90 {p90}");
     assert!(p50 < 64.0, "median tip error {p50} px");
+    // The simulator's rig faces the typist, so the labels are read flipped (from the rig's
+    // pose); read unflipped they agreed on 0.01 of quickstart's hands, flipped on 0.99
+    // (0.5 s, both views, 2026-12-18). 0.8 leaves room for a label lost on a few frames.
+    let handed = frac("handedness_agreement").ok_or("no handedness")?;
+    assert!(handed >= 0.8, "handedness agreement {handed}");
     assert!(r["tips_scored"].as_u64().ok_or("tips")? >= 3 * found);
     assert!(frac("ms_per_view").ok_or("ms")? > 0.0);
     assert_eq!(doc["overall"]["frames"], 6);

@@ -85,3 +85,46 @@ fn a_bad_event_line_is_named() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("ev.jsonl: line 2"), "{err}");
 }
+
+/// `--hands landmarks|fused` without the model files: the run still scores (on depth tips),
+/// and stderr says that it fell back and how to get the files; `--hands depth` says nothing.
+#[test]
+fn learned_hands_without_models_fall_back_to_depth_with_a_warning() {
+    let d = tempfile::tempdir().unwrap();
+    let run = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_stereotype"))
+            .args(args)
+            .current_dir(d.path())
+            .env("STEREOTYPE_MODELS", d.path().join("no-models"))
+            .output()
+            .unwrap()
+    };
+    let o = run(&[
+        "simulate",
+        "--scenario",
+        "quickstart",
+        "--seconds",
+        "0.05",
+        "--out",
+        "rec",
+        "--true-rig",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for mode in ["landmarks", "fused"] {
+        let o = run(&["eval", "typing", "rec", "--hands", mode]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{err}");
+        assert!(err.contains("warning: --hands"), "{err}");
+        assert!(err.contains("fetch-models.sh"), "{err}");
+        assert!(err.contains("depth-only fingertips"), "{err}");
+    }
+    let o = run(&["eval", "typing", "rec", "--hands", "depth"]);
+    assert!(o.status.success());
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("warning"));
+    let o = run(&["eval", "typing", "rec", "--hands", "both"]);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "a bad --hands value is a usage error"
+    );
+}

@@ -4,7 +4,8 @@
 //! networks' cost does not depend on the content). Recorded runs: `docs/bench/2026-12-13-hands.md`.
 //!
 //! With `HANDS_PROFILE=SECONDS` set, the criterion benches are replaced by a profile: per
-//! model, the minimum and median of `Model::run` over SECONDS of calls, then the per-operator
+//! model, the minimum and median wall time of `Model::run` over SECONDS of calls (and on Linux
+//! the thread's mean CPU time per call, what to compare on a loaded machine), then the per-operator
 //! minima of `Model::run_profiled` summed by operator kind and the slowest operators
 //! (`HANDS_PROFILE_TOP=N` of them; `HANDS_PROFILE_MODEL=palm_detection_lite` picks models by
 //! name; `HANDS_PROFILE_LIST=1` also lists the plan in execution order).
@@ -44,14 +45,19 @@ fn profile(dir: &std::path::Path, seconds: f64) {
         }
         let mut times = Vec::new();
         let end = Instant::now() + Duration::from_secs_f64(seconds);
+        let cpu0 = thread_cpu_ms();
         while Instant::now() < end {
             let t0 = Instant::now();
             let _ = m.run(&[&input]);
             times.push(t0.elapsed().as_secs_f64() * 1e3);
         }
+        let cpu_text = match (cpu0, thread_cpu_ms()) {
+            (Some(c0), Some(c1)) => format!("  cpu mean {:7.2} ms", (c1 - c0) / times.len() as f64),
+            _ => String::new(),
+        };
         times.sort_by(f64::total_cmp);
         println!(
-            "{name:28} min {:7.2} ms  median {:7.2} ms  ({} calls)",
+            "{name:28} min {:7.2} ms  median {:7.2} ms{cpu_text}  ({} calls)",
             times[0],
             times[times.len() / 2],
             times.len()
@@ -92,6 +98,16 @@ fn profile(dir: &std::path::Path, seconds: f64) {
             );
         }
     }
+}
+
+/// Time this thread has spent on a CPU (ms), from Linux's `/proc/thread-self/schedstat`;
+/// unlike wall time it does not grow while other processes hold the cores, so on a loaded
+/// machine its mean over many calls is the steadier figure (it may be charged in scheduler
+/// ticks, hence a mean, not per-call minima; cache sharing still shows). `None` elsewhere.
+fn thread_cpu_ms() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: f64 = s.split_whitespace().next()?.parse().ok()?;
+    Some(ns * 1e-6)
 }
 
 fn bench(c: &mut Criterion) {

@@ -101,4 +101,8 @@ pub enum TypingError {
     /// A layout error.
     #[error(transparent)]
     Layout(#[from] stereotype_layout::LayoutError),
+    /// The hand models (learned landmarks) could not be loaded or run; a missing file's
+    /// message says how to get it.
+    #[error(transparent)]
+    Hands(#[from] stereotype_detect::hands::HandsError),
 }

@@ -46,6 +46,7 @@ pub mod adapt;
 mod error;
 pub mod event;
 pub mod keys;
+pub mod landmarks;
 pub mod overlay;
 pub mod press;
 pub mod profile;

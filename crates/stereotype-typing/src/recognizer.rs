@@ -10,6 +10,8 @@
 //! and columns where the keyboard and hands up to [`RecognizerParams::roi_height_mm`] above it
 //! can appear are rectified.
 
+use std::path::Path;
+
 use stereotype_calib::Rig;
 use stereotype_core::{Image, Rect, Rgb8, Size};
 use stereotype_layout::{Finger, Layout};
@@ -17,6 +19,7 @@ use stereotype_layout::{Finger, Layout};
 use crate::TypingError;
 use crate::adapt::{AdaptParams, HeightReference};
 use crate::event::KeyEvent;
+use crate::landmarks::{FusedTip, HandSource, LandmarkParams, LandmarkTip, LandmarkTips, fuse};
 use crate::press::{PressDetector, PressParams, PressVerifier, TipSample, VerifierView};
 use crate::profile::PressThresholds;
 use crate::rectify::StereoRectifier;
@@ -48,6 +51,12 @@ pub struct RecognizerParams {
     /// Probability below which a verifier (see [`Recognizer::with_verifier`]) vetoes a
     /// candidate press (0 = default 0.5).
     pub verifier_threshold: f64,
+    /// Where fingertips come from (default: depth only). The learned sources need the hand
+    /// models ([`Recognizer::with_hand_models`]); without them the recogniser runs on depth
+    /// only and says so in [`Recognizer::hand_warning`].
+    pub hands: HandSource,
+    /// The learned landmarks' parameters (used unless `hands` is `Depth`).
+    pub landmarks: LandmarkParams,
 }
 
 /// What the recogniser saw in the last frame (for overlays and diagnostics).
@@ -57,9 +66,14 @@ pub struct FrameReport {
     pub frame: usize,
     /// Tips found (before identities).
     pub tips: Vec<Tip>,
+    /// Fingertips from the learned landmarks, with their fingers (empty in depth mode).
+    pub landmark_tips: Vec<LandmarkTip>,
     /// Per finger (`Finger::ALL` order) the sample given to the press detector.
     pub samples: Vec<TipSample>,
 }
+
+/// Per finger the tip a frame gives it, then the frame's depth tips and landmark tips.
+type FrameTips = ([Option<Tip>; 10], Vec<Tip>, Vec<LandmarkTip>);
 
 /// Runs the typing pipeline on one stream of stereo frames.
 pub struct Recognizer {
@@ -73,6 +87,8 @@ pub struct Recognizer {
     /// Waits here until the press detector exists (after registration).
     verifier: Option<Box<dyn PressVerifier>>,
     heights: Option<HeightReference>,
+    landmarks: Option<LandmarkTips>,
+    hand_warning: Option<String>,
     left: Image<Rgb8>,
     right: Image<Rgb8>,
     events: Vec<KeyEvent>,
@@ -97,6 +113,16 @@ impl Recognizer {
         if let Some(p) = &params.press {
             p.validate()?;
         }
+        let hand_warning = params.hands.needs_models().then(|| {
+            format!(
+                "--hands {}: no hand models loaded (Recognizer::with_hand_models was not \
+                 called); using depth-only fingertips",
+                params.hands.name()
+            )
+        });
+        if params.hands.needs_models() {
+            params.landmarks.validate()?;
+        }
         Ok(Self {
             params,
             layout,
@@ -107,6 +133,8 @@ impl Recognizer {
             press: None,
             verifier: None,
             heights: None,
+            landmarks: None,
+            hand_warning,
             left: Image::new(0, 0),
             right: Image::new(0, 0),
             events: Vec::new(),
@@ -124,6 +152,58 @@ impl Recognizer {
             None => self.verifier = Some(v),
         }
         self
+    }
+
+    /// Loads the hand models from `dir` for [`RecognizerParams::hands`] `Landmarks` or
+    /// `Fused` (nothing happens in depth mode). When they cannot be loaded (missing files,
+    /// damaged files) the recogniser falls back to depth-only fingertips, and
+    /// [`Recognizer::hand_warning`] says why and how to get the files.
+    #[must_use]
+    pub fn with_hand_models(mut self, dir: &Path) -> Self {
+        if !self.params.hands.needs_models() {
+            return self;
+        }
+        match LandmarkTips::new(dir, self.params.landmarks) {
+            Ok(mut t) => {
+                if let Some(reg) = &self.registration {
+                    t.set_pose(&reg.pose);
+                }
+                self.landmarks = Some(t);
+                self.hand_warning = None;
+            }
+            Err(e) => {
+                self.landmarks = None;
+                self.hand_warning = Some(format!(
+                    "--hands {}: {e}; using depth-only fingertips",
+                    self.params.hands.name()
+                ));
+            }
+        }
+        self
+    }
+
+    /// Where the fingertips actually come from: [`RecognizerParams::hands`], or `Depth` when
+    /// the hand models are not loaded.
+    #[must_use]
+    pub fn hand_source(&self) -> HandSource {
+        if self.landmarks.is_some() {
+            self.params.hands
+        } else {
+            HandSource::Depth
+        }
+    }
+
+    /// Why the recogniser runs on depth only although [`RecognizerParams::hands`] asks for the
+    /// learned landmarks (the models' folder and how to fetch them); `None` otherwise.
+    #[must_use]
+    pub fn hand_warning(&self) -> Option<&str> {
+        self.hand_warning.as_deref()
+    }
+
+    /// The landmark fingertip source, when the hand models are loaded.
+    #[must_use]
+    pub fn landmark_tips(&self) -> Option<&LandmarkTips> {
+        self.landmarks.as_ref()
     }
 
     /// The layout typed on.
@@ -193,8 +273,15 @@ impl Recognizer {
             }
         }
         let h = g.size.height as f64;
-        let y0 = (y0 - 4.0).clamp(0.0, h - 1.0) as usize;
-        let y1 = (y1 + 4.0).clamp(1.0, h) as usize;
+        let (mut y0, mut y1) = (
+            (y0 - 4.0).clamp(0.0, h - 1.0) as usize,
+            (y1 + 4.0).clamp(1.0, h) as usize,
+        );
+        if self.hand_source() != HandSource::Depth {
+            // The hand models need the palms and wrists, which lie beyond the keyboard's rows
+            // (the palm detector finds nothing in the keyboard's strip): whole frames.
+            (y0, y1) = (0, g.size.height);
+        }
         // Full width: the right view needs columns left of the keyboard (disparity), and the
         // rows are what costs.
         self.rectifier
@@ -264,34 +351,100 @@ impl Recognizer {
             self.heights = Some(HeightReference::new(self.params.adapt, travel)?);
             let pose = reg.pose;
             self.registration = Some(reg);
+            if let Some(t) = self.landmarks.as_mut() {
+                t.set_pose(&pose);
+            }
             // Detect on the full frame once, then narrow the region.
-            self.detect(frame, &pose);
+            self.detect(frame, &pose)?;
             self.set_roi(&pose);
             return Ok(&self.events);
         }
         let pose = self.registration.as_ref().map(|r| r.pose);
         if let Some(pose) = pose {
-            self.detect(frame, &pose);
+            self.detect(frame, &pose)?;
         }
         Ok(&self.events)
     }
 
-    fn detect(&mut self, frame: &StereoFrame, pose: &KeyboardPose) {
+    /// Per finger (`Finger::ALL` order) the tip this frame gives it, with the source's
+    /// identities; also returns the depth tips and the landmark tips for the report.
+    fn fingertips(
+        &mut self,
+        frame: &StereoFrame,
+        pose: &KeyboardPose,
+    ) -> Result<FrameTips, TypingError> {
         let roi = self.rectifier.roi();
         let geometry = *self.rectifier.geometry();
-        let tips = self
-            .tips
-            .detect(&self.left, &self.right, roi, &geometry, pose, &self.layout)
-            .to_vec();
-        let ids = self.tracker.update(frame.index, &tips);
-        let mut samples = Vec::with_capacity(10);
-        for (i, (f, id)) in Finger::ALL.iter().zip(ids).enumerate() {
-            match id {
-                Some(j) => {
-                    let mut t = tips[j];
-                    if let Some(r) = self.tracker.radius(i) {
-                        t.set_radius(r, pose);
+        let source = self.hand_source();
+        let tips = if source == HandSource::Landmarks {
+            Vec::new()
+        } else {
+            self.tips
+                .detect(&self.left, &self.right, roi, &geometry, pose, &self.layout)
+                .to_vec()
+        };
+        let marks = match self.landmarks.as_mut() {
+            Some(l) if source != HandSource::Depth => l
+                .detect(&self.left, &self.right, roi, &geometry, pose)?
+                .to_vec(),
+            _ => Vec::new(),
+        };
+        let mut chosen: [Option<Tip>; 10] = [None; 10];
+        match source {
+            HandSource::Depth => {
+                let ids = self.tracker.update(frame.index, &tips);
+                for (i, id) in ids.iter().enumerate() {
+                    if let Some(j) = *id {
+                        let mut t = tips[j];
+                        if let Some(r) = self.tracker.radius(i) {
+                            t.set_radius(r, pose);
+                        }
+                        chosen[i] = Some(t);
                     }
+                }
+            }
+            HandSource::Landmarks => {
+                for m in &marks {
+                    chosen[m.finger.index()] = Some(m.tip);
+                }
+            }
+            HandSource::Fused => {
+                let ids = self.tracker.update(frame.index, &tips);
+                // The tracker's smoothed radius of the finger it gave each depth tip.
+                let mut radius = vec![None; tips.len()];
+                for (i, id) in ids.iter().enumerate() {
+                    if let Some(j) = *id {
+                        radius[j] = self.tracker.radius(i);
+                    }
+                }
+                for (i, f) in fuse(&tips, &ids, &marks, &self.params.landmarks)
+                    .iter()
+                    .enumerate()
+                {
+                    chosen[i] = match *f {
+                        Some(FusedTip::Depth(j)) => {
+                            let mut t = tips[j];
+                            if let Some(r) = radius[j] {
+                                t.set_radius(r, pose);
+                            }
+                            Some(t)
+                        }
+                        Some(FusedTip::Landmark(k)) => Some(marks[k].tip),
+                        None => None,
+                    };
+                }
+            }
+        }
+        Ok((chosen, tips, marks))
+    }
+
+    fn detect(&mut self, frame: &StereoFrame, pose: &KeyboardPose) -> Result<(), TypingError> {
+        let roi = self.rectifier.roi();
+        let (chosen, tips, landmark_tips) = self.fingertips(frame, pose)?;
+        let mut samples = Vec::with_capacity(10);
+        for (i, (f, c)) in Finger::ALL.iter().zip(chosen).enumerate() {
+            match c {
+                Some(t) => {
                     let h = match self.heights.as_mut() {
                         Some(r) => r.update(i, frame.t_ms(), t.height_mm),
                         None => t.height_mm,
@@ -331,7 +484,9 @@ impl Recognizer {
         self.report = FrameReport {
             frame: frame.index,
             tips,
+            landmark_tips,
             samples,
         };
+        Ok(())
     }
 }

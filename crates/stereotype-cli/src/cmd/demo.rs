@@ -97,6 +97,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             verifier: None,
             max_frames: None,
             on_frame: None,
+            hand_models: None,
         },
     )?;
     drop(events_file);

@@ -30,6 +30,8 @@ const MATCH_GATE_FRACTION: f64 = 0.08;
 /// pixel error of the five fingertip landmarks (4, 8, 12, 16, 20) against the truth's
 /// fingertip positions (median, p90, over visible tips of matched hands), handedness
 /// agreement, detections matched to no truth hand, and the tracker's time per view.
+/// The handedness label is read for a camera facing the typist when the rig does (its
+/// viewing direction points towards the typist), as the typing system reads it.
 ///
 /// Needs the model files (scripts/fetch-models.sh, into $STEREOTYPE_MODELS, default
 /// ~/.cache/stereotype/models).
@@ -210,9 +212,17 @@ fn eval_scenario(name: &str, a: &Args, dir: &Path, params: &HandParams) -> anyho
     sc.seconds = a.seconds;
     let sim = Simulator::new(&sc, a.seed).with_context(|| format!("scenario {name}"))?;
     let views = if a.left_only { 1 } else { 2 };
+    // The simulator's rig looks at the typist from across the keyboard: the handedness label
+    // flips. Decided from the rig's pose as the typing system decides it from the registered
+    // keyboard (`stereotype_typing::landmarks::camera_faces_user`): the camera's viewing
+    // direction (row 2 of R) points along the layout's +v, towards the typist.
+    let params = HandParams {
+        camera_faces_user: sim.cam_from_kb.r.0[2][1] > 1e-6,
+        ..*params
+    };
     let mut trackers = Vec::new();
     for _ in 0..views {
-        trackers.push(HandTracker::new(dir, *params)?);
+        trackers.push(HandTracker::new(dir, params)?);
     }
     let (w, h) = (sc.rig.width as f64, sc.rig.height as f64);
     let gate = MATCH_GATE_FRACTION * w.hypot(h);

@@ -23,6 +23,7 @@ use crate::cmd::type_cmd::{RunOptions, resolve_rig_layout, run_recognizer};
 /// Examples:
 ///   stereotype eval typing rec1/ rec2/ --json scores.json
 ///   stereotype eval typing rec/ --events rec-events.jsonl
+///   stereotype eval typing rec/ --hands fused
 #[derive(Debug, clap::Args)]
 #[command(verbatim_doc_comment)]
 pub struct Args {
@@ -40,6 +41,8 @@ pub struct Args {
     json: Option<PathBuf>,
     #[command(flatten)]
     model: crate::cmd::type_cmd::PressModelArgs,
+    #[command(flatten)]
+    hands: crate::cmd::type_cmd::HandArgs,
     /// Run with the user profile in DIR (`stereotype type --learn DIR`): its thresholds and,
     /// when enabled, its press verifier.
     #[arg(long, value_name = "DIR", conflicts_with = "events")]
@@ -164,6 +167,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                                 .as_ref()
                                 .map_or(a.model.press_threshold, |v| v.1),
                             thresholds: profile.map(|p| p.press),
+                            hands: a.hands.source(),
                             ..RecognizerParams::default()
                         },
                         overlay: None,
@@ -173,6 +177,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                         verifier,
                         max_frames: None,
                         on_frame: None,
+                        hand_models: a.hands.models_dir(),
                     },
                 );
                 match run {

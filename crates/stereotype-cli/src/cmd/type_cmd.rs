@@ -7,6 +7,7 @@ use std::time::Instant;
 use anyhow::{Context, bail};
 use stereotype_calib::read_rig;
 use stereotype_layout::Layout;
+use stereotype_typing::landmarks::HandSource;
 use stereotype_typing::overlay::draw_overlay;
 use stereotype_typing::recognizer::{Recognizer, RecognizerParams};
 use stereotype_typing::register::RegistrationParams;
@@ -73,7 +74,56 @@ pub struct Args {
     #[command(flatten)]
     pub model: PressModelArgs,
     #[command(flatten)]
+    pub hands: HandArgs,
+    #[command(flatten)]
     pub learn: LearnArgs,
+}
+
+/// `--hands`: where fingertips come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum HandsMode {
+    /// Depth only: silhouettes and stereo (no model files needed).
+    Depth,
+    /// The learned hand landmarks (MediaPipe models) only.
+    Landmarks,
+    /// Depth tips for heights; landmark fingertips for identities and missing fingers.
+    Fused,
+}
+
+/// The learned hand landmarks as a fingertip source.
+#[derive(Debug, Clone, clap::Args)]
+pub struct HandArgs {
+    /// Fingertips from depth, from the learned hand landmarks, or fused (depth heights,
+    /// landmark identities and fill-ins). Without the model files, landmarks and fused fall
+    /// back to depth with a warning that says how to get them.
+    #[arg(long, value_enum, default_value_t = HandsMode::Depth)]
+    pub hands: HandsMode,
+    /// Folder with the hand models (.tflite) for --hands landmarks|fused (default:
+    /// $STEREOTYPE_MODELS or ~/.cache/stereotype/models; scripts/fetch-models.sh installs them).
+    #[arg(long, value_name = "DIR")]
+    pub models: Option<PathBuf>,
+}
+
+impl HandArgs {
+    /// The recogniser's fingertip source.
+    #[must_use]
+    pub fn source(&self) -> HandSource {
+        match self.hands {
+            HandsMode::Depth => HandSource::Depth,
+            HandsMode::Landmarks => HandSource::Landmarks,
+            HandsMode::Fused => HandSource::Fused,
+        }
+    }
+
+    /// The models folder to load from (only when the source needs the models).
+    #[must_use]
+    pub fn models_dir(&self) -> Option<PathBuf> {
+        self.source().needs_models().then(|| {
+            self.models
+                .clone()
+                .unwrap_or_else(stereotype_detect::hands::models::default_dir)
+        })
+    }
 }
 
 /// The learned press verifier (`stereotype-learn`, `models/press/`).
@@ -222,6 +272,8 @@ pub struct RunOptions<'a> {
     pub max_frames: Option<usize>,
     /// Called after every frame (the guided session's collector).
     pub on_frame: Option<FrameHook<'a>>,
+    /// The hand models' folder, for `params.hands` other than depth (see [`HandArgs`]).
+    pub hand_models: Option<PathBuf>,
 }
 
 fn fire(triggers: &Triggers, idx: usize, e: &KeyEvent) -> anyhow::Result<()> {
@@ -267,6 +319,12 @@ pub fn run_recognizer(
         .with_context(|| format!("setting up for the rig {}", o.rig.display()))?;
     if let Some(v) = o.verifier.take() {
         rec = rec.with_verifier(Box::new(v));
+    }
+    if let Some(dir) = &o.hand_models {
+        rec = rec.with_hand_models(dir);
+    }
+    if let Some(w) = rec.hand_warning() {
+        eprintln!("warning: {w}");
     }
     let mut frame = StereoFrame::default();
     let mut text = TextBuilder::default();
@@ -427,6 +485,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let (rig, layout) = resolve_rig_layout(&a.input, a.rig.as_deref(), a.layout.as_deref())?;
     let mut params = RecognizerParams {
         verifier_threshold: a.model.press_threshold,
+        hands: a.hands.source(),
         ..RecognizerParams::default()
     };
     let (profile, profile_verifier) = load_profile(a.learn.profile.as_deref(), &a.model, &layout)?;
@@ -518,6 +577,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             verifier,
             max_frames: a.max_frames,
             on_frame: Some(&mut hook),
+            hand_models: a.hands.models_dir(),
         },
     )?;
     if let (Some(p), Some(used)) = (&profile, out.press) {

@@ -323,6 +323,12 @@ impl HandTracker {
         &self.params
     }
 
+    /// Sets [`HandParams::camera_faces_user`] (how the handedness label is read) without
+    /// reloading the models, e.g. once a rig's pose relative to the person is known.
+    pub fn set_camera_faces_user(&mut self, faces_user: bool) {
+        self.params.camera_faces_user = faces_user;
+    }
+
     /// Forgets the tracked hands (the next [`HandTracker::process`] runs the palm detector).
     pub fn reset(&mut self) {
         self.tracked.clear();
