@@ -37,12 +37,12 @@ fn missing_models_say_how_to_fetch_them() -> Result<(), Box<dyn std::error::Erro
 #[test]
 fn quickstart_report_has_keys_and_sane_values() -> Result<(), Box<dyn std::error::Error>> {
     let models = stereotype_detect::hands::models::default_dir();
-    if !stereotype_detect::hands::models::missing(&models).is_empty() {
-        assert!(
-            !stereotype_testkit::data_required(),
-            "hand models missing: run scripts/fetch-models.sh"
-        );
-        println!("skipped: hand models not in {}", models.display());
+    let present = stereotype_detect::hands::models::missing(&models).is_empty();
+    let what = format!(
+        "the hand models in {} (scripts/fetch-models.sh)",
+        models.display()
+    );
+    if !stereotype_testkit::prerequisite(present, &what)? {
         return Ok(());
     }
     let dir = tempfile::tempdir()?;

@@ -33,12 +33,12 @@ fn pov_hands_pair_has_two_hands_per_view() -> Result<(), Box<dyn std::error::Err
         return Ok(());
     };
     let models = stereotype_detect::hands::models::default_dir();
-    if !stereotype_detect::hands::models::missing(&models).is_empty() {
-        assert!(
-            !stereotype_testkit::data_required(),
-            "hand models missing: run scripts/fetch-models.sh"
-        );
-        println!("skipped: hand models not in {}", models.display());
+    let present = stereotype_detect::hands::models::missing(&models).is_empty();
+    let what = format!(
+        "the hand models in {} (scripts/fetch-models.sh)",
+        models.display()
+    );
+    if !stereotype_testkit::prerequisite(present, &what)? {
         return Ok(());
     }
     let dir = tempfile::tempdir()?;

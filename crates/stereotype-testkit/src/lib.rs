@@ -53,6 +53,25 @@ pub fn data_required() -> bool {
     std::env::var("STEREOTYPE_REQUIRE_DATA").is_ok_and(|v| v == "1")
 }
 
+/// Whether a test's prerequisite outside `$STEREOTYPE_DATA` (the hand models, say) is there,
+/// by the same rules as [`data_dir`]: `Ok(true)` when `present`; otherwise an error naming
+/// `what` when `STEREOTYPE_REQUIRE_DATA=1`, else one printed `skipped:` line and `Ok(false)`.
+///
+/// # Errors
+/// `present` is false while `STEREOTYPE_REQUIRE_DATA=1`.
+pub fn prerequisite(present: bool, what: &str) -> Result<bool, DataError> {
+    if present {
+        return Ok(true);
+    }
+    if data_required() {
+        return Err(DataError(format!(
+            "STEREOTYPE_REQUIRE_DATA=1 but {what} is missing"
+        )));
+    }
+    println!("skipped: {what} is missing");
+    Ok(false)
+}
+
 /// Resolves `relative` under `$STEREOTYPE_DATA` (see the crate docs for the rules).
 ///
 /// # Errors

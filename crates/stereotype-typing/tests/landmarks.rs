@@ -34,12 +34,12 @@ fn frames_env() -> usize {
 #[test]
 fn landmark_tips_agree_with_simulator_truth() {
     let models = stereotype_detect::hands::models::default_dir();
-    if !stereotype_detect::hands::models::missing(&models).is_empty() {
-        assert!(
-            !stereotype_testkit::data_required(),
-            "hand models missing: run scripts/fetch-models.sh"
-        );
-        println!("skipped: hand models not in {}", models.display());
+    let present = stereotype_detect::hands::models::missing(&models).is_empty();
+    let what = format!(
+        "the hand models in {} (scripts/fetch-models.sh)",
+        models.display()
+    );
+    if !stereotype_testkit::prerequisite(present, &what).unwrap() {
         return;
     }
     let n = frames_env();

@@ -214,40 +214,53 @@ unsafe fn gemm_avx2(
     while i0 < m {
         let i1 = (i0 + mc).min(m);
         for p in &b.panels {
-            let mut i = i0;
-            // SAFETY (all calls): rows i..i+R < m exist in `a` and `c` (checked by the
-            // caller); AVX2+FMA are enabled in this function.
+            // SAFETY: rows i0..i1 <= m exist in `a` and `c` (checked by the caller); AVX2+FMA
+            // are enabled in this function.
             unsafe {
                 if p.width == NR {
-                    while i + MR <= i1 {
-                        block_avx2::<MR, 2>(a, lda, i, b, p, act, ep, c);
-                        i += MR;
-                    }
-                    match i1 - i {
-                        1 => block_avx2::<1, 2>(a, lda, i, b, p, act, ep, c),
-                        2 => block_avx2::<2, 2>(a, lda, i, b, p, act, ep, c),
-                        3 => block_avx2::<3, 2>(a, lda, i, b, p, act, ep, c),
-                        4 => block_avx2::<4, 2>(a, lda, i, b, p, act, ep, c),
-                        5 => block_avx2::<5, 2>(a, lda, i, b, p, act, ep, c),
-                        _ => {}
-                    }
+                    rows_avx2::<2>(a, lda, (i0, i1), b, p, act, ep, c);
                 } else {
-                    while i + MR <= i1 {
-                        block_avx2::<MR, 1>(a, lda, i, b, p, act, ep, c);
-                        i += MR;
-                    }
-                    match i1 - i {
-                        1 => block_avx2::<1, 1>(a, lda, i, b, p, act, ep, c),
-                        2 => block_avx2::<2, 1>(a, lda, i, b, p, act, ep, c),
-                        3 => block_avx2::<3, 1>(a, lda, i, b, p, act, ep, c),
-                        4 => block_avx2::<4, 1>(a, lda, i, b, p, act, ep, c),
-                        5 => block_avx2::<5, 1>(a, lda, i, b, p, act, ep, c),
-                        _ => {}
-                    }
+                    rows_avx2::<1>(a, lda, (i0, i1), b, p, act, ep, c);
                 }
             }
         }
         i0 = i1;
+    }
+}
+
+/// Rows `i0..i1` of `C`, the `8·V` columns of panel `p`: blocks of [`MR`] rows, then one
+/// block of the remaining 1–5.
+///
+/// # Safety
+/// As [`block_avx2`] for every row in `i0..i1`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn rows_avx2<const V: usize>(
+    a: &[f32],
+    lda: usize,
+    (i0, i1): (usize, usize),
+    b: &PackedB,
+    p: &Panel,
+    act: Activation,
+    ep: &Epilogue<'_>,
+    c: &mut [f32],
+) {
+    let mut i = i0;
+    // SAFETY (all calls): each block's rows lie in i0..i1 (the caller's guarantee).
+    unsafe {
+        while i + MR <= i1 {
+            block_avx2::<MR, V>(a, lda, i, b, p, act, ep, c);
+            i += MR;
+        }
+        match i1 - i {
+            1 => block_avx2::<1, V>(a, lda, i, b, p, act, ep, c),
+            2 => block_avx2::<2, V>(a, lda, i, b, p, act, ep, c),
+            3 => block_avx2::<3, V>(a, lda, i, b, p, act, ep, c),
+            4 => block_avx2::<4, V>(a, lda, i, b, p, act, ep, c),
+            5 => block_avx2::<5, V>(a, lda, i, b, p, act, ep, c),
+            _ => {}
+        }
     }
 }
 
