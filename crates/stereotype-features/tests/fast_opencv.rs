@@ -51,6 +51,7 @@ fn fast_matches_opencv_on_shared_photos() -> Result<(), Box<dyn std::error::Erro
     for name in names {
         let img = stereotype_core::io::read_gray8(dir.join(name))?;
         let cv = load_fixture(name);
+        let mut by_kernel = Vec::new();
         for kernel in [FastKernel::Scalar, FastKernel::Auto] {
             let mut fast = FastDetector::new(FastParams {
                 threshold: 20,
@@ -58,6 +59,7 @@ fn fast_matches_opencv_on_shared_photos() -> Result<(), Box<dyn std::error::Erro
             })?;
             fast.set_kernel(kernel);
             let ours = fast.detect(&img.view());
+            by_kernel.push(ours.clone());
             let mut common = 0usize;
             let mut same_score = 0usize;
             for k in &ours {
@@ -97,6 +99,11 @@ fn fast_matches_opencv_on_shared_photos() -> Result<(), Box<dyn std::error::Erro
                 );
             }
         }
+        // The AVX2 path (where the CPU has it) is bit-identical to the scalar reference.
+        assert_eq!(
+            by_kernel[0], by_kernel[1],
+            "{name}: Auto differs from Scalar"
+        );
     }
     Ok(())
 }

@@ -58,12 +58,24 @@ pub enum FastKernel {
     Auto,
 }
 
-/// FAST-9 detector owning its per-band score buffers (reused across frames).
+/// Scratch of one band, kept by the detector so that frames after the first allocate nothing.
+#[derive(Debug, Default)]
+struct Band {
+    /// Scores of the band's rows plus one halo row above and below, row after row.
+    scores: Vec<u8>,
+    /// Per row, [`kernels::flag_len`] block flags (AVX2 path only).
+    flags: Vec<u8>,
+    /// Kept columns of one row (AVX2 suppression scratch).
+    xs: Vec<u32>,
+    /// The band's keypoints, in row-major order.
+    kps: Vec<KeyPoint>,
+}
+
+/// FAST-9 detector owning its per-band buffers (reused across frames).
 #[derive(Debug)]
 pub struct FastDetector {
     params: FastParams,
-    /// One score buffer per band: the band's rows plus one halo row above and below.
-    bands: Vec<Vec<u8>>,
+    bands: Vec<Band>,
     kernel: FastKernel,
 }
 
@@ -118,60 +130,125 @@ impl FastDetector {
         let simd = self.kernel == FastKernel::Auto && have_avx2();
         let nb = h.div_ceil(BAND_ROWS);
         if self.bands.len() < nb {
-            self.bands.resize_with(nb, Vec::new);
+            self.bands.resize_with(nb, Band::default);
         }
-        let bands: Vec<Vec<KeyPoint>> = self.bands[..nb]
-            .par_iter_mut()
-            .enumerate()
-            .map(|(b, buf)| {
-                let mut v = Vec::new();
-                let y_start = (b * BAND_ROWS).max(3);
-                let y_end = ((b + 1) * BAND_ROWS).min(h - 3);
-                if y_start >= y_end {
-                    return v;
+        let fl = kernels::flag_len(w);
+        let run_band = |(b, band): (usize, &mut Band)| {
+            band.kps.clear();
+            let y_start = (b * BAND_ROWS).max(3);
+            let y_end = ((b + 1) * BAND_ROWS).min(h - 3);
+            if y_start >= y_end {
+                return;
+            }
+            // Score rows r0 .. r1 (exclusive); rows outside 3 .. h-3 score 0.
+            let (r0, r1) = (y_start - 1, y_end + 1);
+            let n = r1 - r0;
+            // Stale contents are fine: every row (and its flags) is either zeroed here or
+            // fully written by the kernel.
+            band.scores.resize(n * w, 0);
+            if simd {
+                band.flags.resize(n * fl, 0);
+                band.xs.resize(w + 32, 0);
+            }
+            for (i, row) in band.scores[..n * w].chunks_exact_mut(w).enumerate() {
+                let y = r0 + i;
+                let halo = y < y_start || y >= y_end;
+                let flags = if simd {
+                    &mut band.flags[i * fl..(i + 1) * fl]
+                } else {
+                    &mut []
+                };
+                if y < 3 || y + 3 >= h || (halo && !nonmax) {
+                    row.fill(0);
+                    flags.fill(0);
+                    continue;
                 }
-                // Score rows r0 .. r1 (exclusive); rows outside 3 .. h-3 score 0.
-                let (r0, r1) = (y_start - 1, y_end + 1);
-                // Stale contents are fine: every row is either zeroed here or fully written
-                // by the kernel.
-                buf.resize((r1 - r0) * w, 0);
-                for (i, row) in buf[..(r1 - r0) * w].chunks_exact_mut(w).enumerate() {
-                    let y = r0 + i;
-                    let halo = y < y_start || y >= y_end;
-                    if y < 3 || y + 3 >= h || (halo && !nonmax) {
-                        row.fill(0);
-                        continue;
-                    }
-                    let rows: [&[u8]; 7] = std::array::from_fn(|k| img.row(y + k - 3));
-                    #[cfg(target_arch = "x86_64")]
-                    if simd {
-                        // SAFETY: AVX2 support was probed at runtime (have_avx2).
-                        unsafe { kernels::score_row_avx2(&rows, t, row) };
-                        continue;
-                    }
-                    let _ = simd;
-                    kernels::score_row_scalar(&rows, t, row);
+                let rows: [&[u8]; 7] = std::array::from_fn(|k| img.row(y + k - 3));
+                #[cfg(target_arch = "x86_64")]
+                if simd {
+                    // SAFETY: AVX2 support was probed at runtime (have_avx2).
+                    unsafe { kernels::score_row_avx2(&rows, t, row, flags) };
+                    continue;
                 }
-                for y in y_start..y_end {
-                    let i = y - r0;
-                    let nrows = [
-                        &buf[(i - 1) * w..i * w],
-                        &buf[i * w..(i + 1) * w],
-                        &buf[(i + 1) * w..(i + 2) * w],
-                    ];
-                    #[cfg(target_arch = "x86_64")]
-                    if simd {
-                        // SAFETY: AVX2 support was probed at runtime (have_avx2).
-                        unsafe { kernels::nms_row_avx2(nrows, y, nonmax, &mut v) };
-                        continue;
-                    }
-                    kernels::nms_row_scalar(nrows, y, nonmax, &mut v);
+                kernels::score_row_scalar(&rows, t, row);
+            }
+            let buf = &band.scores;
+            for y in y_start..y_end {
+                let i = y - r0;
+                let nrows = [
+                    &buf[(i - 1) * w..i * w],
+                    &buf[i * w..(i + 1) * w],
+                    &buf[(i + 1) * w..(i + 2) * w],
+                ];
+                #[cfg(target_arch = "x86_64")]
+                if simd {
+                    let flags = &band.flags[i * fl..(i + 1) * fl];
+                    // SAFETY: AVX2 support was probed at runtime (have_avx2).
+                    unsafe {
+                        kernels::nms_row_avx2(nrows, y, nonmax, flags, &mut band.xs, &mut band.kps)
+                    };
+                    continue;
                 }
-                v
-            })
-            .collect();
-        for b in bands {
-            out.extend(b);
+                kernels::nms_row_scalar(nrows, y, nonmax, &mut band.kps);
+            }
+        };
+        // One thread: run the bands here. Handing them to a one-thread pool costs a wake-up of
+        // the worker and a sleep of this thread per call (~4 % of a 640×480 frame in a
+        // profile); the bands and so the output are the same either way.
+        if rayon::current_num_threads() == 1 {
+            self.bands[..nb].iter_mut().enumerate().for_each(run_band);
+        } else {
+            self.bands[..nb]
+                .par_iter_mut()
+                .enumerate()
+                .for_each(run_band);
         }
+        out.reserve(self.bands[..nb].iter().map(|b| b.kps.len()).sum());
+        for b in &self.bands[..nb] {
+            out.extend_from_slice(&b.kps);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The whole detector (bands, flags, suppression) gives the scalar reference's keypoints,
+    /// in the same order, on textures of widths around the vector steps and of several
+    /// heights (partial last band), at several thresholds, with and without suppression, and
+    /// on a second frame of another size (reused buffers).
+    #[test]
+    fn auto_detector_matches_scalar() {
+        let sizes = [
+            (7usize, 7usize),
+            (35, 40),
+            (36, 70),
+            (37, 9),
+            (38, 65),
+            (69, 129),
+            (100, 64),
+            (333, 211),
+            (640, 97),
+        ];
+        let mut auto = FastDetector::new(FastParams::default()).expect("params");
+        let mut scalar = FastDetector::new(FastParams::default()).expect("params");
+        scalar.set_kernel(FastKernel::Scalar);
+        let mut total = 0usize;
+        for (k, &(w, h)) in sizes.iter().enumerate() {
+            let img = stereotype_testkit::textured_gray(w, h, 200 + k as u64);
+            for threshold in [0u8, 5, 20, 80] {
+                for nonmax in [true, false] {
+                    let p = FastParams { threshold, nonmax };
+                    auto.params = p;
+                    scalar.params = p;
+                    let a = auto.detect(&img.view());
+                    let s = scalar.detect(&img.view());
+                    total += s.len();
+                    assert_eq!(a, s, "{w}x{h} t {threshold} nonmax {nonmax}");
+                }
+            }
+        }
+        assert!(total > 1000, "the textures must have corners ({total})");
     }
 }
