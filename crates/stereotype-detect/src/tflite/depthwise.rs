@@ -111,6 +111,27 @@ unsafe fn pixel(
     unsafe {
         let op = out.as_mut_ptr().add((oy * g.ow + ox) * c);
         let mut cb = 0;
+        // Four channel blocks side by side (four independent accumulator chains), then one.
+        while cb + 32 <= c {
+            let mut a: [__m256; 4] = std::array::from_fn(|q| _mm256_loadu_ps(bp.add(cb + 8 * q)));
+            for ky in ylo..yhi {
+                let iy = oy * g.sh + ky * g.dh - g.pt;
+                for kx in kxlo..kxhi {
+                    let ix = ox * g.sw + kx * g.dw - g.pl;
+                    let xq = xp.add((iy * g.iw + ix) * c + cb);
+                    let wq = wp.add((ky * g.kw + kx) * c + cb);
+                    for (q, aq) in a.iter_mut().enumerate() {
+                        let xv = _mm256_loadu_ps(xq.add(8 * q));
+                        *aq = _mm256_fmadd_ps(xv, _mm256_loadu_ps(wq.add(8 * q)), *aq);
+                    }
+                }
+            }
+            for (q, aq) in a.iter().enumerate() {
+                let v = _mm256_min_ps(_mm256_max_ps(*aq, vlo), vhi);
+                _mm256_storeu_ps(op.add(cb + 8 * q), v);
+            }
+            cb += 32;
+        }
         while cb + 8 <= c {
             let mut a = _mm256_loadu_ps(bp.add(cb));
             for ky in ylo..yhi {
@@ -170,13 +191,28 @@ unsafe fn interior<const KW: usize, const S: usize, const PB: usize>(
     // <= c`; weights `(ky·kw + kx)·c + ch` with ky < kh, kx < KW = kw; outputs
     // `(oy·ow + ox)·c + ch` with ox < xhi <= ow: all within the lengths checked by the caller.
     unsafe {
+        let yr = (ylo, yhi);
         let mut ox = xlo;
         while ox + PB <= xhi {
-            interior_block::<KW, S, PB>(x, w, bias, g, act, out, oy, (ylo, yhi), ox, c8);
+            interior_block::<KW, S, PB, 1>(x, w, bias, g, act, out, oy, yr, ox, (0, c8));
             ox += PB;
         }
+        // The last columns in blocks of 4, 2 and 1 pixels; with fewer pixels per block,
+        // several channel blocks run side by side so that enough independent accumulators
+        // hide the latency of the fused multiply-adds.
+        if PB > 4 && ox + 4 <= xhi {
+            let cb = interior_block::<KW, S, 4, 2>(x, w, bias, g, act, out, oy, yr, ox, (0, c8));
+            interior_block::<KW, S, 4, 1>(x, w, bias, g, act, out, oy, yr, ox, (cb, c8));
+            ox += 4;
+        }
+        if PB > 2 && ox + 2 <= xhi {
+            let cb = interior_block::<KW, S, 2, 4>(x, w, bias, g, act, out, oy, yr, ox, (0, c8));
+            interior_block::<KW, S, 2, 1>(x, w, bias, g, act, out, oy, yr, ox, (cb, c8));
+            ox += 2;
+        }
         while ox < xhi {
-            interior_block::<KW, S, 1>(x, w, bias, g, act, out, oy, (ylo, yhi), ox, c8);
+            let cb = interior_block::<KW, S, 1, 4>(x, w, bias, g, act, out, oy, yr, ox, (0, c8));
+            interior_block::<KW, S, 1, 1>(x, w, bias, g, act, out, oy, yr, ox, (cb, c8));
             ox += 1;
         }
         if c8 < c {
@@ -200,17 +236,18 @@ unsafe fn interior<const KW: usize, const S: usize, const PB: usize>(
     }
 }
 
-/// Output pixels `ox..ox + P` of row `oy`, channels `0..c8` in blocks of 8. Per filter row,
-/// the `KW` weight vectors are loaded once and the `S·(P − 1) + KW` input pixels the `P`
-/// outputs read are each loaded once and multiplied into every output that uses them.
+/// Output pixels `ox..ox + P` of row `oy`, channels `c0..c8` in groups of `CB` blocks of 8
+/// (as many whole groups as fit; returns where they end). Per filter row, the `KW·CB` weight
+/// vectors are loaded once and the `S·(P − 1) + KW` input pixels the `P` outputs read are
+/// each loaded once per block and multiplied into every output that uses them.
 ///
 /// # Safety
-/// As [`interior`], with `ox + P <= xhi` and `c8 <= c` a multiple of 8.
+/// As [`interior`], with `ox + P <= xhi` and `c0 <= c8 <= c`, both multiples of 8.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[allow(clippy::too_many_arguments)]
 #[inline]
-unsafe fn interior_block<const KW: usize, const S: usize, const P: usize>(
+unsafe fn interior_block<const KW: usize, const S: usize, const P: usize, const CB: usize>(
     x: &[f32],
     w: &[f32],
     bias: &[f32],
@@ -220,20 +257,23 @@ unsafe fn interior_block<const KW: usize, const S: usize, const P: usize>(
     oy: usize,
     (ylo, yhi): (usize, usize),
     ox: usize,
-    c8: usize,
-) {
+    (c0, c8): (usize, usize),
+) -> usize {
     use std::arch::x86_64::*;
     let c = g.oc;
     let (lo, hi) = act.bounds();
     let (vlo, vhi) = (_mm256_set1_ps(lo), _mm256_set1_ps(hi));
     // SAFETY (whole block): see `interior`; input pixels `ox·S − pl + j` for
-    // j < S·(P − 1) + KW are the taps of outputs ox..ox + P, all interior.
+    // j < S·(P − 1) + KW are the taps of outputs ox..ox + P, all interior; channels
+    // cb + 8·CB <= c8 <= c.
     unsafe {
         let xbase = x.as_ptr().add((ox * S - g.pl) * c);
         let obase = out.as_mut_ptr().add((oy * g.ow + ox) * c);
-        let mut cb = 0;
-        while cb < c8 {
-            let mut acc = [_mm256_loadu_ps(bias.as_ptr().add(cb)); P];
+        let mut cb = c0;
+        while cb + 8 * CB <= c8 {
+            let bv: [__m256; CB] =
+                std::array::from_fn(|q| _mm256_loadu_ps(bias.as_ptr().add(cb + 8 * q)));
+            let mut acc = [bv; P];
             for ky in ylo..yhi {
                 let iy = oy * g.sh + ky * g.dh - g.pt;
                 // The row pointer goes through `black_box` so that the compiler does not turn
@@ -241,24 +281,31 @@ unsafe fn interior_block<const KW: usize, const S: usize, const P: usize>(
                 // (they would not fit in registers); per row only `j·c` offsets remain.
                 let xq = std::hint::black_box(xbase.add(iy * g.iw * c + cb));
                 let wq = w.as_ptr().add(ky * KW * c + cb);
-                let wv: [__m256; KW] = std::array::from_fn(|kx| _mm256_loadu_ps(wq.add(kx * c)));
+                let wv: [[__m256; CB]; KW] = std::array::from_fn(|kx| {
+                    std::array::from_fn(|q| _mm256_loadu_ps(wq.add(kx * c + 8 * q)))
+                });
                 for j in 0..S * (P - 1) + KW {
-                    let xv = _mm256_loadu_ps(xq.add(j * c));
-                    for (p, a) in acc.iter_mut().enumerate() {
-                        if j >= S * p && j - S * p < KW {
-                            *a = _mm256_fmadd_ps(xv, wv[j - S * p], *a);
+                    for q in 0..CB {
+                        let xv = _mm256_loadu_ps(xq.add(j * c + 8 * q));
+                        for (p, a) in acc.iter_mut().enumerate() {
+                            if j >= S * p && j - S * p < KW {
+                                a[q] = _mm256_fmadd_ps(xv, wv[j - S * p][q], a[q]);
+                            }
                         }
                     }
                 }
             }
             for (p, a) in acc.iter().enumerate() {
-                _mm256_storeu_ps(
-                    obase.add(p * c + cb),
-                    _mm256_min_ps(_mm256_max_ps(*a, vlo), vhi),
-                );
+                for (q, v) in a.iter().enumerate() {
+                    _mm256_storeu_ps(
+                        obase.add(p * c + cb + 8 * q),
+                        _mm256_min_ps(_mm256_max_ps(*v, vlo), vhi),
+                    );
+                }
             }
-            cb += 8;
+            cb += 8 * CB;
         }
+        cb
     }
 }
 

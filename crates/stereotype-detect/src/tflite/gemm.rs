@@ -113,6 +113,58 @@ impl Epilogue<'_> {
     }
 }
 
+/// Where the rows of `A` lie in its buffer. Row `i` starts at
+/// `(i / group) · group_step + (i % group) · row_step` and is made of `segs` runs of
+/// `seg_len` contiguous values, `seg_stride` apart (`segs · seg_len = k`).
+///
+/// A plain row-major matrix is one group per row and one run per row. A `kh×kw` convolution
+/// over an (already padded) NHWC image reads its im2col matrix in place: a group is an output
+/// row, a row is an output pixel (`row_step = sw·ic`), and the runs are the `kh` filter rows,
+/// each `kw·ic` contiguous input values (`seg_stride = dh·iw·ic`) — the same `(ky, kx, c)`
+/// order as the packed filter, so no im2col copy is made.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct ARows {
+    pub(crate) group: usize,
+    pub(crate) group_step: usize,
+    pub(crate) row_step: usize,
+    pub(crate) segs: usize,
+    pub(crate) seg_len: usize,
+    pub(crate) seg_stride: usize,
+}
+
+impl ARows {
+    /// Row-major rows of `k` values, `lda` apart.
+    pub(crate) fn dense(lda: usize, k: usize) -> Self {
+        Self {
+            group: 1,
+            group_step: lda,
+            row_step: 0,
+            segs: 1,
+            seg_len: k,
+            seg_stride: 0,
+        }
+    }
+
+    /// Offset of row `i`'s first value.
+    #[inline]
+    fn start(&self, i: usize) -> usize {
+        (i / self.group) * self.group_step + (i % self.group) * self.row_step
+    }
+
+    /// Whether `m` rows of this layout read `k` values each within `len` values: the row
+    /// starts never decrease (so the last row reads furthest) and the last run of the last
+    /// row ends inside the buffer.
+    fn fits(&self, m: usize, k: usize, len: usize) -> bool {
+        self.group > 0
+            && self.segs > 0
+            && self.segs * self.seg_len == k
+            && self.group_step >= (self.group - 1) * self.row_step
+            && (self.segs == 1 || self.seg_stride >= self.seg_len)
+            && (m == 0
+                || self.start(m - 1) + (self.segs - 1) * self.seg_stride + self.seg_len <= len)
+    }
+}
+
 /// `c[i*n + j] = act(bias[j] + Σ_kk a[i*lda + kk] · B[kk][j])` for `i < m`.
 pub(crate) fn gemm(a: &[f32], lda: usize, m: usize, b: &PackedB, act: Activation, c: &mut [f32]) {
     gemm_ep(a, lda, m, b, act, &Epilogue::NONE, c);
@@ -129,13 +181,26 @@ pub(crate) fn gemm_ep(
     ep: &Epilogue<'_>,
     c: &mut [f32],
 ) {
-    debug_assert!(lda >= b.k && c.len() >= m * b.n);
-    debug_assert!(m == 0 || a.len() >= (m - 1) * lda + b.k);
+    debug_assert!(lda >= b.k);
+    gemm_rows(a, &ARows::dense(lda, b.k), m, b, act, ep, c);
+}
+
+/// [`gemm_ep`] with the rows of `A` where `rows` says. Does nothing when a buffer is shorter
+/// than the shapes say or the layout does not describe `b.k` values per row (the plan
+/// guarantees neither happens).
+pub(crate) fn gemm_rows(
+    a: &[f32],
+    rows: &ARows,
+    m: usize,
+    b: &PackedB,
+    act: Activation,
+    ep: &Epilogue<'_>,
+    c: &mut [f32],
+) {
     let short = |v: Option<&[f32]>, len: usize| v.is_some_and(|v| v.len() < len);
     if m == 0
         || b.n == 0
-        || lda < b.k
-        || a.len() < (m - 1) * lda + b.k
+        || !rows.fits(m, b.k, a.len())
         || c.len() < m * b.n
         || short(ep.residual, m * b.n)
         || short(ep.alpha, b.n)
@@ -145,28 +210,33 @@ pub(crate) fn gemm_ep(
     }
     #[cfg(target_arch = "x86_64")]
     if super::cpu_has_avx2_fma() {
-        // SAFETY: AVX2 and FMA were detected at run time; the lengths of `a`, `c` and the
-        // epilogue's buffers were checked above, and the kernel indexes rows < m of `a`, `c`
-        // and the residual, panels of `b` and columns < n of the slopes only.
-        unsafe { gemm_avx2(a, lda, m, b, act, ep, c) };
+        // SAFETY: AVX2 and FMA were detected at run time; `rows.fits` checked that every
+        // run of rows < m lies in `a`, the lengths of `c` and the epilogue's buffers were
+        // checked above, and the kernel indexes rows < m of `a`, `c` and the residual, panels
+        // of `b` and columns < n of the slopes only.
+        unsafe { gemm_avx2(a, rows, m, b, act, ep, c) };
         return;
     }
-    gemm_scalar(a, lda, m, b, act, ep, c);
+    gemm_scalar(a, rows, m, b, act, ep, c);
 }
 
 /// The scalar oracle.
 pub(crate) fn gemm_scalar(
     a: &[f32],
-    lda: usize,
+    rows: &ARows,
     m: usize,
     b: &PackedB,
     act: Activation,
     ep: &Epilogue<'_>,
     c: &mut [f32],
 ) {
-    let (k, n) = (b.k, b.n);
+    let n = b.n;
+    let mut arow = Vec::with_capacity(b.k);
     for i in 0..m {
-        let arow = &a[i * lda..][..k];
+        arow.clear();
+        for s in 0..rows.segs {
+            arow.extend_from_slice(&a[rows.start(i) + s * rows.seg_stride..][..rows.seg_len]);
+        }
         let crow = &mut c[i * n..][..n];
         for p in &b.panels {
             let panel = b.panel(p);
@@ -193,14 +263,14 @@ const A_BLOCK_BYTES: usize = 256 * 1024;
 const C_BLOCK_BYTES: usize = 384 * 1024;
 
 /// # Safety
-/// The caller must have checked at run time that the CPU has AVX2 and FMA, and that
-/// `a.len() >= (m - 1) * lda + b.k`, `lda >= b.k`, `c.len() >= m * b.n`, and for the
-/// epilogue that the residual holds `m * b.n` values and the slopes `b.n`.
+/// The caller must have checked at run time that the CPU has AVX2 and FMA, that
+/// `rows.fits(m, b.k, a.len())`, `c.len() >= m * b.n`, and for the epilogue that the residual
+/// holds `m * b.n` values and the slopes `b.n`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn gemm_avx2(
     a: &[f32],
-    lda: usize,
+    rows: &ARows,
     m: usize,
     b: &PackedB,
     act: Activation,
@@ -218,9 +288,9 @@ unsafe fn gemm_avx2(
             // are enabled in this function.
             unsafe {
                 if p.width == NR {
-                    rows_avx2::<2>(a, lda, (i0, i1), b, p, act, ep, c);
+                    rows_avx2::<2>(a, rows, (i0, i1), b, p, act, ep, c);
                 } else {
-                    rows_avx2::<1>(a, lda, (i0, i1), b, p, act, ep, c);
+                    rows_avx2::<1>(a, rows, (i0, i1), b, p, act, ep, c);
                 }
             }
         }
@@ -238,7 +308,7 @@ unsafe fn gemm_avx2(
 #[allow(clippy::too_many_arguments)]
 unsafe fn rows_avx2<const V: usize>(
     a: &[f32],
-    lda: usize,
+    rows: &ARows,
     (i0, i1): (usize, usize),
     b: &PackedB,
     p: &Panel,
@@ -250,15 +320,15 @@ unsafe fn rows_avx2<const V: usize>(
     // SAFETY (all calls): each block's rows lie in i0..i1 (the caller's guarantee).
     unsafe {
         while i + MR <= i1 {
-            block_avx2::<MR, V>(a, lda, i, b, p, act, ep, c);
+            block_avx2::<MR, V>(a, rows, i, b, p, act, ep, c);
             i += MR;
         }
         match i1 - i {
-            1 => block_avx2::<1, V>(a, lda, i, b, p, act, ep, c),
-            2 => block_avx2::<2, V>(a, lda, i, b, p, act, ep, c),
-            3 => block_avx2::<3, V>(a, lda, i, b, p, act, ep, c),
-            4 => block_avx2::<4, V>(a, lda, i, b, p, act, ep, c),
-            5 => block_avx2::<5, V>(a, lda, i, b, p, act, ep, c),
+            1 => block_avx2::<1, V>(a, rows, i, b, p, act, ep, c),
+            2 => block_avx2::<2, V>(a, rows, i, b, p, act, ep, c),
+            3 => block_avx2::<3, V>(a, rows, i, b, p, act, ep, c),
+            4 => block_avx2::<4, V>(a, rows, i, b, p, act, ep, c),
+            5 => block_avx2::<5, V>(a, rows, i, b, p, act, ep, c),
             _ => {}
         }
     }
@@ -267,16 +337,17 @@ unsafe fn rows_avx2<const V: usize>(
 /// Rows `i0..i0+R` of `C`, the `8·V` columns of panel `p` (`p.width == 8 * V`).
 ///
 /// # Safety
-/// The caller must have checked at run time that the CPU has AVX2 and FMA, that rows
-/// `i0..i0 + R` exist in `a` (`(i0 + R - 1) * lda + k <= a.len()`), in `c` and in the
-/// epilogue's residual (`(i0 + R) * n <= len`), and that its slopes hold `n` values.
+/// The caller must have checked at run time that the CPU has AVX2 and FMA, that the runs of
+/// rows `i0..i0 + R` lie in `a` (`rows.fits(i0 + R, k, a.len())`), that these rows exist in
+/// `c` and in the epilogue's residual (`(i0 + R) * n <= len`), and that its slopes hold `n`
+/// values.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[inline]
 #[allow(clippy::too_many_arguments)]
 unsafe fn block_avx2<const R: usize, const V: usize>(
     a: &[f32],
-    lda: usize,
+    rows: &ARows,
     i0: usize,
     b: &PackedB,
     p: &Panel,
@@ -286,7 +357,8 @@ unsafe fn block_avx2<const R: usize, const V: usize>(
 ) {
     use std::arch::x86_64::*;
     debug_assert_eq!(p.width, 8 * V);
-    let (k, n) = (b.k, b.n);
+    let n = b.n;
+    debug_assert_eq!(rows.segs * rows.seg_len, b.k);
     let (lo, hi) = act.bounds();
     let panel = b.panel(p);
     let bias = &b.bias[p.col..][..8 * V];
@@ -298,20 +370,27 @@ unsafe fn block_avx2<const R: usize, const V: usize>(
         }
     }
     let pp = panel.as_ptr();
-    // SAFETY: the caller guarantees the R rows of `a` exist; each holds k values from here.
-    let ap: [*const f32; R] = std::array::from_fn(|r| unsafe { a.as_ptr().add((i0 + r) * lda) });
-    for kk in 0..k {
-        let mut w = [_mm256_setzero_ps(); V];
-        for (v, wv) in w.iter_mut().enumerate() {
-            // SAFETY: kk < k and the panel holds k · 8V values.
-            *wv = unsafe { _mm256_loadu_ps(pp.add(kk * 8 * V + 8 * v)) };
-        }
-        for r in 0..R {
-            // SAFETY: kk < k: within row i0 + r of `a`.
-            let av = _mm256_set1_ps(unsafe { *ap[r].add(kk) });
-            for v in 0..V {
-                acc[r][v] = _mm256_fmadd_ps(av, w[v], acc[r][v]);
+    // SAFETY: the caller guarantees the runs of the R rows lie in `a`; each row's first run
+    // starts here.
+    let ap: [*const f32; R] =
+        std::array::from_fn(|r| unsafe { a.as_ptr().add(rows.start(i0 + r)) });
+    let mut kk = 0;
+    for s in 0..rows.segs {
+        let run = s * rows.seg_stride;
+        for j in run..run + rows.seg_len {
+            let mut w = [_mm256_setzero_ps(); V];
+            for (v, wv) in w.iter_mut().enumerate() {
+                // SAFETY: kk < k (segs · seg_len = k) and the panel holds k · 8V values.
+                *wv = unsafe { _mm256_loadu_ps(pp.add(kk * 8 * V + 8 * v)) };
             }
+            for r in 0..R {
+                // SAFETY: j lies in run s of row i0 + r, inside `a` (the caller's guarantee).
+                let av = _mm256_set1_ps(unsafe { *ap[r].add(j) });
+                for v in 0..V {
+                    acc[r][v] = _mm256_fmadd_ps(av, w[v], acc[r][v]);
+                }
+            }
+            kk += 1;
         }
     }
     let (vlo, vhi) = (_mm256_set1_ps(lo), _mm256_set1_ps(hi));
@@ -391,7 +470,15 @@ mod tests {
             // Sentinels past the end of C must survive (no store beyond m·n).
             let mut c0 = vec![7.0; m * n + 9];
             let mut c1 = vec![7.0; m * n + 9];
-            gemm_scalar(&a, lda, m, &b, act, &Epilogue::NONE, &mut c0);
+            gemm_scalar(
+                &a,
+                &ARows::dense(lda, k),
+                m,
+                &b,
+                act,
+                &Epilogue::NONE,
+                &mut c0,
+            );
             gemm(&a, lda, m, &b, act, &mut c1);
             assert!(
                 c1[m * n..].iter().all(|&v| v == 7.0),
@@ -435,6 +522,10 @@ mod tests {
         check(9, 16, 8, 20, 3);
         // m·n·4 above the C block budget: several row blocks.
         check(1700, 4, 64, 4, 5);
+        // The hand models' long rows (K up to 1152) with row tails and a masked panel.
+        check(49, 600, 40, 600, 1);
+        check(13, 257, 13, 260, 3);
+        check(8, 1152, 24, 1152, 2);
     }
 
     /// The fused epilogue (residual `ADD` with its clamp, then `PRELU`) against the unfused
@@ -450,6 +541,7 @@ mod tests {
             (5, 9, 13),
             (6, 32, 32),
             (19, 5, 3),
+            (15, 520, 21),
         ] {
             let a: Vec<f32> = (0..m * k)
                 .map(|i| ((i * 7919 % 201) as f32 - 100.0) / 50.0)
@@ -464,7 +556,16 @@ mod tests {
             let alpha: Vec<f32> = (0..n).map(|j| (j % 7) as f32 / 8.0 - 0.4).collect();
             let b = PackedB::new(k, n, &bias, |kk, j| bm[kk * n + j]);
             let mut plain = vec![0.0; m * n];
-            gemm_scalar(&a, k, m, &b, Activation::Relu6, &Epilogue::NONE, &mut plain);
+            let dense = ARows::dense(k, k);
+            gemm_scalar(
+                &a,
+                &dense,
+                m,
+                &b,
+                Activation::Relu6,
+                &Epilogue::NONE,
+                &mut plain,
+            );
             for (use_res, res_act, use_alpha) in [
                 (true, Activation::None, false),
                 (false, Activation::None, true),
@@ -494,7 +595,7 @@ mod tests {
                     .collect();
                 let mut c0 = vec![0.0; m * n];
                 let mut c1 = vec![0.0; m * n + 5];
-                gemm_scalar(&a, k, m, &b, Activation::Relu6, &ep, &mut c0);
+                gemm_scalar(&a, &dense, m, &b, Activation::Relu6, &ep, &mut c0);
                 gemm_ep(&a, k, m, &b, Activation::Relu6, &ep, &mut c1);
                 assert_eq!(c0, want, "{m}x{k}x{n}");
                 for i in 0..m {
@@ -512,6 +613,61 @@ mod tests {
                 assert!(c1[m * n..].iter().all(|&v| v == 0.0), "overrun");
             }
         }
+    }
+
+    /// Rows read in place as runs (the layout of a 3×3 stride-2 convolution over a 3-channel
+    /// image, 4 output pixels per output row): both kernels against an f64 product of the
+    /// gathered rows, within the bound of `simd_matches_scalar`.
+    #[test]
+    fn strided_rows_match_gathered() {
+        let (iw, ic, ow, m, n) = (11usize, 3usize, 4usize, 13usize, 24usize);
+        let rows = ARows {
+            group: ow,
+            group_step: 2 * iw * ic,
+            row_step: 2 * ic,
+            segs: 3,
+            seg_len: 3 * ic,
+            seg_stride: iw * ic,
+        };
+        let k = rows.segs * rows.seg_len;
+        let len = rows.start(m - 1) + 2 * rows.seg_stride + rows.seg_len;
+        assert!(rows.fits(m, k, len) && !rows.fits(m, k, len - 1));
+        let a: Vec<f32> = (0..len)
+            .map(|i| ((i * 7919 % 201) as f32 - 100.0) / 50.0)
+            .collect();
+        let bm: Vec<f32> = (0..k * n)
+            .map(|i| ((i * 104729 % 199) as f32 - 99.0) / 80.0)
+            .collect();
+        let bias: Vec<f32> = (0..n).map(|j| j as f32 * 0.1 - 1.0).collect();
+        let b = PackedB::new(k, n, &bias, |kk, j| bm[kk * n + j]);
+        let (mut c0, mut c1) = (vec![0.0; m * n], vec![0.0; m * n]);
+        gemm_scalar(&a, &rows, m, &b, Activation::None, &Epilogue::NONE, &mut c0);
+        gemm_rows(&a, &rows, m, &b, Activation::None, &Epilogue::NONE, &mut c1);
+        for i in 0..m {
+            let g: Vec<f32> = (0..rows.segs)
+                .flat_map(|s| a[rows.start(i) + s * rows.seg_stride..][..rows.seg_len].to_vec())
+                .collect();
+            for j in 0..n {
+                let exact: f64 = bias[j] as f64
+                    + (0..k)
+                        .map(|kk| g[kk] as f64 * bm[kk * n + j] as f64)
+                        .sum::<f64>();
+                let mag: f64 = (0..k).map(|kk| (g[kk] * bm[kk * n + j]).abs() as f64).sum();
+                for (c, what) in [(&c0, "scalar"), (&c1, "dispatched")] {
+                    let got = c[i * n + j] as f64;
+                    assert!(
+                        (got - exact).abs() <= 1e-5 * (mag + 1.0),
+                        "{what} ({i},{j})"
+                    );
+                }
+            }
+        }
+        // A layout whose row starts would go backwards does not fit any buffer.
+        let bad = ARows {
+            group_step: 1,
+            ..rows
+        };
+        assert!(!bad.fits(m, k, a.len() * 10));
     }
 
     /// Panel layout: 16-wide panels, then an 8-wide one when at most 8 columns remain.

@@ -217,6 +217,54 @@ impl Op {
         }
     }
 
+    /// The tensor the operator writes.
+    fn output(&self) -> usize {
+        match self {
+            Op::Conv { y, .. }
+            | Op::Depthwise { y, .. }
+            | Op::FullyConnected { y, .. }
+            | Op::Binary { y, .. }
+            | Op::Prelu { y, .. }
+            | Op::Unary { y, .. }
+            | Op::Pool { y, .. }
+            | Op::Mean { y, .. }
+            | Op::Pad { y, .. }
+            | Op::Reshape { y, .. }
+            | Op::Concat { y, .. }
+            | Op::Resize { y, .. } => *y,
+        }
+    }
+
+    /// Renames every tensor the operator reads or writes.
+    fn rename(&mut self, f: impl Fn(usize) -> usize) {
+        let one = |t: &mut usize| *t = f(*t);
+        match self {
+            Op::Conv { x, y, fused, .. } => {
+                one(x);
+                one(y);
+                fused
+                    .residual
+                    .iter_mut()
+                    .chain(fused.alpha.iter_mut())
+                    .for_each(one);
+            }
+            Op::Binary { a, b, y, .. } => [a, b, y].into_iter().for_each(one),
+            Op::Prelu { x, alpha, y, .. } => [x, alpha, y].into_iter().for_each(one),
+            Op::Concat { xs, y, .. } => {
+                xs.iter_mut().for_each(one);
+                one(y);
+            }
+            Op::Depthwise { x, y, .. }
+            | Op::FullyConnected { x, y, .. }
+            | Op::Unary { x, y, .. }
+            | Op::Pool { x, y, .. }
+            | Op::Mean { x, y, .. }
+            | Op::Pad { x, y, .. }
+            | Op::Reshape { x, y, .. }
+            | Op::Resize { x, y, .. } => [x, y].into_iter().for_each(one),
+        }
+    }
+
     /// A one-line description with the shapes that set the cost (for profiles).
     pub(crate) fn describe(&self) -> String {
         let geo = |g: &Geom| {
@@ -690,7 +738,8 @@ pub(crate) fn load(bytes: &[u8]) -> Result<(Graph, Vec<Vec<f32>>), ModelError> {
             ops.push(op);
         }
     }
-    let ops = fuse(ops, &outputs, &mut cx.values);
+    let mut ops = fuse(ops, &outputs, &mut cx.values);
+    share_buffers(&mut ops, &inputs, &outputs, &mut cx.values);
     let graph = Graph {
         names,
         shapes: cx.shapes,
@@ -781,6 +830,51 @@ fn fuse(ops: Vec<Op>, graph_outputs: &[usize], values: &mut [Vec<f32>]) -> Vec<O
         done[at] = true;
     }
     slots.into_iter().flatten().collect()
+}
+
+/// Lets activations whose lifetimes do not overlap share one buffer, so that a call touches
+/// a few buffers that stay in cache instead of one fresh buffer per tensor (the full landmark
+/// model's activations are 20 MB one per tensor).
+///
+/// Walking the plan in order, the output of each operator takes a free buffer of exactly its
+/// length (kernels write their whole output and some copy by length), or keeps its own; the
+/// buffer is free again after the tensor's last reader has run — never before that reader
+/// chooses its own output buffer, so no operator writes a buffer it reads. Graph inputs and
+/// outputs keep their own buffers (the caller writes and reads them by tensor), as do
+/// constants and any tensor written by more than one operator. Unused buffers are dropped.
+fn share_buffers(ops: &mut [Op], inputs: &[usize], outputs: &[usize], values: &mut [Vec<f32>]) {
+    let nt = values.len();
+    let mut writers = vec![0usize; nt];
+    let mut last_read = vec![0usize; nt];
+    for (i, op) in ops.iter().enumerate() {
+        writers[op.output()] += 1;
+        for t in op.inputs() {
+            last_read[t] = last_read[t].max(i);
+        }
+    }
+    let mut pinned = vec![false; nt];
+    for &t in inputs.iter().chain(outputs) {
+        pinned[t] = true;
+    }
+    let mut name: Vec<usize> = (0..nt).collect();
+    let mut free: Vec<usize> = Vec::new();
+    let mut release: Vec<Vec<usize>> = vec![Vec::new(); ops.len()];
+    for (i, op) in ops.iter().enumerate() {
+        let y = op.output();
+        if !pinned[y] && writers[y] == 1 {
+            let len = values[y].len();
+            if let Some(at) = free.iter().position(|&b| values[b].len() == len) {
+                let b = free.swap_remove(at);
+                name[y] = b;
+                values[y] = Vec::new();
+            }
+            release[last_read[y].max(i)].push(name[y]);
+        }
+        free.append(&mut release[i]);
+    }
+    for op in ops.iter_mut() {
+        op.rename(|t| name[t]);
+    }
 }
 
 /// Reads an option (`None` when the options table is absent: all defaults).
@@ -1130,4 +1224,63 @@ fn build(
         other => return Err(unsupported(op_name(other))),
     };
     Ok(Some(op))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn relu(x: usize, y: usize) -> Op {
+        Op::Unary {
+            kind: OpKind::Relu,
+            x,
+            y,
+        }
+    }
+
+    /// A chain 0 → 1 → 2 → 3 → 5 with a skip `4 = 5 + 1` (4 the graph output) and a constant
+    /// 6 read by a `PRELU` at the end of another branch 1 → 7 (a different length): tensor 5
+    /// takes the buffer of 2 (dead after the op that wrote 3), nothing else moves, and no
+    /// operator reads the buffer it writes.
+    #[test]
+    fn dead_activations_lend_their_buffers() {
+        let mut values: Vec<Vec<f32>> = (0..9).map(|_| vec![0.0; 4]).collect();
+        values[6] = vec![0.5; 2];
+        values[7] = vec![0.0; 2];
+        values[8] = vec![0.0; 2];
+        let mut ops = vec![
+            relu(0, 1),
+            relu(1, 2),
+            relu(2, 3),
+            relu(3, 5),
+            Op::Binary {
+                kind: OpKind::Add,
+                a: 5,
+                b: 1,
+                y: 4,
+                bc: Broadcast::Same,
+                act: Activation::None,
+            },
+            Op::Mean {
+                x: 1,
+                y: 7,
+                dims: [1, 2, 2, 1],
+                reduce: [false, false, true, false],
+            },
+            Op::Prelu {
+                x: 7,
+                alpha: 6,
+                y: 8,
+                bc: Broadcast::Period(2),
+            },
+        ];
+        share_buffers(&mut ops, &[0], &[4, 8], &mut values);
+        let outs: Vec<usize> = ops.iter().map(Op::output).collect();
+        assert_eq!(outs, [1, 2, 3, 2, 4, 7, 8]);
+        assert!(values[5].is_empty());
+        assert!(ops[4].inputs() == [2, 1] && ops[6].inputs() == [7, 6]);
+        for op in &ops {
+            assert!(!op.inputs().contains(&op.output()), "{op:?}");
+        }
+    }
 }

@@ -137,8 +137,11 @@ pub(crate) fn execute(op: &Op, values: &mut [Vec<f32>], scratch: &mut Vec<f32>) 
     values[y] = out;
 }
 
-/// `CONV_2D`: 1×1 stride-1 convolutions multiply the input directly; others go through im2col
-/// (rows of `kh·kw·ic` values in the filter's `(ky, kx, c)` order, zeros for padding).
+/// `CONV_2D`: 1×1 stride-1 convolutions multiply the input directly; other convolutions whose
+/// filter taps are contiguous along a row (no horizontal dilation) read their im2col matrix in
+/// place from the input, zero-padded into `scratch` first when the window reaches past it
+/// ([`gemm::ARows`]); the rest go through an explicit im2col (rows of `kh·kw·ic` values in the
+/// filter's `(ky, kx, c)` order, zeros for padding).
 fn conv(
     x: &[f32],
     w: &PackedB,
@@ -149,8 +152,32 @@ fn conv(
     out: &mut [f32],
 ) {
     let m = g.oh * g.ow;
+    if m == 0 {
+        return;
+    }
     if g.kh == 1 && g.kw == 1 && g.sh == 1 && g.sw == 1 && g.pt == 0 && g.pl == 0 {
         gemm::gemm_ep(x, g.ic, m, w, act, ep, out);
+        return;
+    }
+    if g.dw == 1 {
+        // The input extent the windows read, padding included.
+        let ph = (g.oh - 1) * g.sh + (g.kh - 1) * g.dh + 1;
+        let pw = (g.ow - 1) * g.sw + g.kw;
+        let (src, iw): (&[f32], usize) = if g.pt > 0 || g.pl > 0 || ph > g.ih || pw > g.iw {
+            pad_window(x, g, (ph, pw), scratch);
+            (scratch, pw)
+        } else {
+            (x, g.iw)
+        };
+        let rows = gemm::ARows {
+            group: g.ow,
+            group_step: g.sh * iw * g.ic,
+            row_step: g.sw * g.ic,
+            segs: g.kh,
+            seg_len: g.kw * g.ic,
+            seg_stride: g.dh * iw * g.ic,
+        };
+        gemm::gemm_rows(src, &rows, m, w, act, ep, out);
         return;
     }
     let k = g.kh * g.kw * g.ic;
@@ -211,6 +238,19 @@ fn conv(
             &mut out[first..][..rows * g.oc],
         );
         oy0 = oy1;
+    }
+}
+
+/// Copies the input into `buf` as a `ph × pw` image with the convolution's padding (zeros):
+/// input pixel `(iy, ix)` goes to `(pt + iy, pl + ix)`; input beyond the extent is left out.
+fn pad_window(x: &[f32], g: &Geom, (ph, pw): (usize, usize), buf: &mut Vec<f32>) {
+    let c = g.ic;
+    buf.clear();
+    buf.resize(ph * pw * c, 0.0);
+    let cols = g.iw.min(pw.saturating_sub(g.pl));
+    for iy in 0..g.ih.min(ph.saturating_sub(g.pt)) {
+        buf[((g.pt + iy) * pw + g.pl) * c..][..cols * c]
+            .copy_from_slice(&x[iy * g.iw * c..][..cols * c]);
     }
 }
 
@@ -364,8 +404,10 @@ fn pool(x: &[f32], is_max: bool, g: &Geom, act: Activation, out: &mut [f32]) {
                     let ix = ox * g.sw + kx - g.pl;
                     let xi = &x[(iy * g.iw + ix) * c..][..c];
                     if is_max {
+                        // TFLite's `std::max(o, x)`; a plain compare vectorises (`f32::max`
+                        // handles NaN and does not).
                         for (ov, &xv) in o.iter_mut().zip(xi) {
-                            *ov = ov.max(xv);
+                            *ov = if *ov < xv { xv } else { *ov };
                         }
                     } else {
                         for (ov, &xv) in o.iter_mut().zip(xi) {
@@ -537,32 +579,134 @@ pub(crate) mod tests {
         assert_eq!(out[5], 25.5);
     }
 
-    /// The dispatched (AVX2+FMA where available) depthwise kernel against the scalar one on
-    /// 45 channels (a 32-block, an 8-block and a 5-channel tail), 5×5 stride 2 with padding.
-    /// FMA rounds once per tap instead of twice: |Δ| ≤ 25 taps · 2⁻²⁴ · Σ|x·w|; the bound used
-    /// is 25 · 1e-5 · (1 + |value|).
+    /// The dispatched (AVX2+FMA where available) depthwise kernel against the scalar one: 45
+    /// channels (a 32-block, an 8-block and a 5-channel tail) 5×5 stride 2 with padding, and
+    /// the small maps of the hand models (5×5 on 7×7 and 14×14: border pixels in groups of 4
+    /// channel blocks, interior pixel blocks of 8, 4, 2 and 1 with groups of 2 and 4 channel
+    /// blocks and their remainders) beside a 28×28 map. FMA rounds once per tap instead of twice: |Δ| ≤ 25 taps ·
+    /// 2⁻²⁴ · Σ|x·w|; the bound used is 25 · 1e-5 · (1 + |value|).
     #[test]
     fn depthwise_simd_matches_scalar() {
-        let c = 45;
-        let geo = Geom {
-            oc: c,
-            ic: c,
-            ..g(9, 11, c, 5, 2, true)
-        };
-        let x: Vec<f32> = (0..9 * 11 * c)
-            .map(|i| ((i * 7919 % 211) as f32 - 105.0) / 50.0)
-            .collect();
-        let w: Vec<f32> = (0..25 * c)
-            .map(|i| ((i * 104729 % 97) as f32 - 48.0) / 40.0)
-            .collect();
-        let bias: Vec<f32> = (0..c).map(|i| i as f32 * 0.01).collect();
-        let n = geo.oh * geo.ow * c;
-        let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
-        depthwise(&x, &w, &bias, 1, &geo, Activation::Relu6, &mut a);
-        depthwise1(&x, &w, &bias, &geo, Activation::Relu6, &mut b);
-        assert!(b.iter().any(|&v| v > 0.0 && v < 6.0));
-        for (p, q) in a.iter().zip(&b) {
-            assert!((p - q).abs() <= 25.0 * 1e-5 * (1.0 + q.abs()), "{p} vs {q}");
+        for (ih, iw, c, k, s) in [
+            (9, 11, 45, 5, 2),
+            (7, 7, 72, 5, 1),
+            (14, 14, 40, 5, 1),
+            (13, 15, 24, 3, 1),
+            (14, 14, 24, 5, 2),
+            (28, 28, 16, 3, 1),
+        ] {
+            let geo = g(ih, iw, c, k, s, true);
+            let x: Vec<f32> = (0..ih * iw * c)
+                .map(|i| ((i * 7919 % 211) as f32 - 105.0) / 50.0)
+                .collect();
+            let w: Vec<f32> = (0..k * k * c)
+                .map(|i| ((i * 104729 % 97) as f32 - 48.0) / 40.0)
+                .collect();
+            let bias: Vec<f32> = (0..c).map(|i| i as f32 * 0.01).collect();
+            let n = geo.oh * geo.ow * c;
+            let (mut a, mut b) = (vec![f32::NAN; n], vec![f32::NAN; n]);
+            depthwise(&x, &w, &bias, 1, &geo, Activation::Relu6, &mut a);
+            depthwise1(&x, &w, &bias, &geo, Activation::Relu6, &mut b);
+            assert!(b.iter().any(|&v| v > 0.0 && v < 6.0));
+            for (i, (p, q)) in a.iter().zip(&b).enumerate() {
+                assert!(
+                    (p - q).abs() <= 25.0 * 1e-5 * (1.0 + q.abs()),
+                    "{ih}x{iw}x{c} k{k} s{s} at {i}: {p} vs {q}"
+                );
+            }
+        }
+    }
+
+    /// `CONV_2D` through each of its paths (1×1 direct, the in-place im2col with and without
+    /// zero padding, stride 2, vertical dilation, the explicit im2col for horizontal dilation,
+    /// a strided 1×1) against a direct f64 convolution with TFLite's padding. Both GEMM kernels
+    /// round each product once or twice in f32: |Δ| ≤ k · 2⁻²³ · Σ|x·w| with k ≤ 75 terms here,
+    /// so the bound used is 1e-5 · (1 + Σ|x·w|).
+    #[test]
+    fn conv_paths_match_direct() {
+        // (ih, iw, ic, oc, k, s, dh, dw, same)
+        let cases = [
+            (9, 11, 3, 24, 3, 2, 1, 1, true),
+            (10, 10, 3, 32, 5, 2, 1, 1, true),
+            (8, 9, 5, 13, 3, 1, 1, 1, false),
+            (12, 7, 4, 9, 3, 1, 2, 1, true),
+            (9, 9, 3, 8, 3, 1, 2, 2, true),
+            (7, 8, 6, 17, 1, 2, 1, 1, true),
+            (6, 5, 7, 40, 1, 1, 1, 1, true),
+        ];
+        for (n, &(ih, iw, ic, oc, k, s, dh, dw, same)) in cases.iter().enumerate() {
+            let base = geom(ih, iw, ic, k, s, dh.max(dw), same);
+            let ke = |d: usize| (k - 1) * d + 1;
+            let axis = |i: usize, d: usize| {
+                if same {
+                    let o = i.div_ceil(s);
+                    (o, ((o - 1) * s + ke(d)).saturating_sub(i) / 2)
+                } else {
+                    ((i - ke(d)) / s + 1, 0)
+                }
+            };
+            let ((oh, pt), (ow, pl)) = (axis(ih, dh), axis(iw, dw));
+            let geo = Geom {
+                oc,
+                oh,
+                ow,
+                pt,
+                pl,
+                dh,
+                dw,
+                ..base
+            };
+            let x: Vec<f32> = (0..ih * iw * ic)
+                .map(|i| (((i + n) * 7919 % 211) as f32 - 105.0) / 50.0)
+                .collect();
+            let kk = k * k * ic;
+            let wt: Vec<f32> = (0..oc * kk)
+                .map(|i| (((i + n) * 104729 % 97) as f32 - 48.0) / 40.0)
+                .collect();
+            let bias: Vec<f32> = (0..oc).map(|j| j as f32 * 0.03 - 0.2).collect();
+            let packed = PackedB::new(kk, oc, &bias, |t, j| wt[j * kk + t]);
+            let mut out = vec![f32::NAN; oh * ow * oc + 3];
+            let mut scratch = Vec::new();
+            conv(
+                &x,
+                &packed,
+                &geo,
+                Activation::None,
+                &Epilogue::NONE,
+                &mut scratch,
+                &mut out[..oh * ow * oc],
+            );
+            assert!(
+                out[oh * ow * oc..].iter().all(|v| v.is_nan()),
+                "case {n}: overrun"
+            );
+            for oy in 0..oh {
+                for ox in 0..ow {
+                    for j in 0..oc {
+                        let (mut sum, mut mag) = (bias[j] as f64, 0.0f64);
+                        for ky in 0..k {
+                            for kx in 0..k {
+                                let iy = (oy * s + ky * dh) as isize - pt as isize;
+                                let ix = (ox * s + kx * dw) as isize - pl as isize;
+                                if iy < 0 || ix < 0 || iy as usize >= ih || ix as usize >= iw {
+                                    continue;
+                                }
+                                for c in 0..ic {
+                                    let xv = x[(iy as usize * iw + ix as usize) * ic + c] as f64;
+                                    let wv = wt[j * kk + (ky * k + kx) * ic + c] as f64;
+                                    sum += xv * wv;
+                                    mag += (xv * wv).abs();
+                                }
+                            }
+                        }
+                        let got = out[(oy * ow + ox) * oc + j] as f64;
+                        assert!(
+                            (got - sum).abs() <= 1e-5 * (1.0 + mag),
+                            "case {n} ({oy},{ox},{j}): {got} vs {sum}"
+                        );
+                    }
+                }
+            }
         }
     }
 
