@@ -112,20 +112,10 @@ unsafe fn pixel(
         let op = out.as_mut_ptr().add((oy * g.ow + ox) * c);
         let mut cb = 0;
         // Four channel blocks side by side (four independent accumulator chains), then one.
+        let at = |cb: usize| ((xp, wp), cb);
         while cb + 32 <= c {
-            let mut a: [__m256; 4] = std::array::from_fn(|q| _mm256_loadu_ps(bp.add(cb + 8 * q)));
-            for ky in ylo..yhi {
-                let iy = oy * g.sh + ky * g.dh - g.pt;
-                for kx in kxlo..kxhi {
-                    let ix = ox * g.sw + kx * g.dw - g.pl;
-                    let xq = xp.add((iy * g.iw + ix) * c + cb);
-                    let wq = wp.add((ky * g.kw + kx) * c + cb);
-                    for (q, aq) in a.iter_mut().enumerate() {
-                        let xv = _mm256_loadu_ps(xq.add(8 * q));
-                        *aq = _mm256_fmadd_ps(xv, _mm256_loadu_ps(wq.add(8 * q)), *aq);
-                    }
-                }
-            }
+            let a = std::array::from_fn(|q| _mm256_loadu_ps(bp.add(cb + 8 * q)));
+            let a = pixel_taps::<4>(a, at(cb), g, (oy, ox), (ylo, yhi), (kxlo, kxhi));
             for (q, aq) in a.iter().enumerate() {
                 let v = _mm256_min_ps(_mm256_max_ps(*aq, vlo), vhi);
                 _mm256_storeu_ps(op.add(cb + 8 * q), v);
@@ -133,16 +123,8 @@ unsafe fn pixel(
             cb += 32;
         }
         while cb + 8 <= c {
-            let mut a = _mm256_loadu_ps(bp.add(cb));
-            for ky in ylo..yhi {
-                let iy = oy * g.sh + ky * g.dh - g.pt;
-                for kx in kxlo..kxhi {
-                    let ix = ox * g.sw + kx * g.dw - g.pl;
-                    let xq = xp.add((iy * g.iw + ix) * c + cb);
-                    let wq = wp.add((ky * g.kw + kx) * c + cb);
-                    a = _mm256_fmadd_ps(_mm256_loadu_ps(xq), _mm256_loadu_ps(wq), a);
-                }
-            }
+            let a = [_mm256_loadu_ps(bp.add(cb))];
+            let [a] = pixel_taps::<1>(a, at(cb), g, (oy, ox), (ylo, yhi), (kxlo, kxhi));
             _mm256_storeu_ps(op.add(cb), _mm256_min_ps(_mm256_max_ps(a, vlo), vhi));
             cb += 8;
         }
@@ -159,6 +141,44 @@ unsafe fn pixel(
             *op.add(ch) = a.max(lo).min(hi);
         }
     }
+}
+
+/// `acc[q] += Σ x · w` over the taps `(ky, kx)` in `ylo..yhi × kxlo..kxhi` of output pixel
+/// `(oy, ox)`, for the `CB` blocks of 8 channels from `cb` (input at `xp`, weights at `wp`);
+/// the accumulators are passed by value so that they stay in registers.
+///
+/// # Safety
+/// As [`pixel`], with `cb + 8·CB <= c`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+unsafe fn pixel_taps<const CB: usize>(
+    mut acc: [std::arch::x86_64::__m256; CB],
+    ((xp, wp), cb): ((*const f32, *const f32), usize),
+    g: &Geom,
+    (oy, ox): (usize, usize),
+    (ylo, yhi): (usize, usize),
+    (kxlo, kxhi): (usize, usize),
+) -> [std::arch::x86_64::__m256; CB] {
+    use std::arch::x86_64::*;
+    let c = g.oc;
+    for ky in ylo..yhi {
+        let iy = oy * g.sh + ky * g.dh - g.pt;
+        for kx in kxlo..kxhi {
+            let ix = ox * g.sw + kx * g.dw - g.pl;
+            // SAFETY: the tap lies inside the input and the weights (see `pixel`); channels
+            // cb + 8q + 8 <= c.
+            unsafe {
+                let xq = xp.add((iy * g.iw + ix) * c + cb);
+                let wq = wp.add((ky * g.kw + kx) * c + cb);
+                for (q, a) in acc.iter_mut().enumerate() {
+                    let xv = _mm256_loadu_ps(xq.add(8 * q));
+                    *a = _mm256_fmadd_ps(xv, _mm256_loadu_ps(wq.add(8 * q)), *a);
+                }
+            }
+        }
+    }
+    acc
 }
 
 /// Output columns `[xlo, xhi)` of row `oy`, all of whose `KW` taps lie inside the input row

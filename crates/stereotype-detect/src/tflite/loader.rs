@@ -218,7 +218,7 @@ impl Op {
     }
 
     /// The tensor the operator writes.
-    fn output(&self) -> usize {
+    pub(crate) fn output(&self) -> usize {
         match self {
             Op::Conv { y, .. }
             | Op::Depthwise { y, .. }

@@ -7,20 +7,7 @@ use super::loader::{Broadcast, Geom, Op, OpKind};
 
 /// Runs one operator, reading its inputs from `values` and replacing its output buffer.
 pub(crate) fn execute(op: &Op, values: &mut [Vec<f32>], scratch: &mut Vec<f32>) {
-    let y = match op {
-        Op::Conv { y, .. }
-        | Op::Depthwise { y, .. }
-        | Op::FullyConnected { y, .. }
-        | Op::Binary { y, .. }
-        | Op::Prelu { y, .. }
-        | Op::Unary { y, .. }
-        | Op::Pool { y, .. }
-        | Op::Mean { y, .. }
-        | Op::Pad { y, .. }
-        | Op::Reshape { y, .. }
-        | Op::Concat { y, .. }
-        | Op::Resize { y, .. } => *y,
-    };
+    let y = op.output();
     let mut out = std::mem::take(&mut values[y]);
     let v = &*values;
     match op {
