@@ -128,6 +128,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             a.recordings.len()
         );
     }
+    let landmarks = a.hands.landmarks()?;
     let mut rows = Vec::new();
     let mut failed = Vec::new();
     for dir in &a.recordings {
@@ -168,6 +169,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                                 .map_or(a.model.press_threshold, |v| v.1),
                             thresholds: profile.map(|p| p.press),
                             hands: a.hands.source(),
+                            landmarks,
                             ..RecognizerParams::default()
                         },
                         overlay: None,

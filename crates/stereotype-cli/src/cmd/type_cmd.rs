@@ -7,7 +7,7 @@ use std::time::Instant;
 use anyhow::{Context, bail};
 use stereotype_calib::read_rig;
 use stereotype_layout::Layout;
-use stereotype_typing::landmarks::HandSource;
+use stereotype_typing::landmarks::{HandSource, LandmarkParams};
 use stereotype_typing::overlay::draw_overlay;
 use stereotype_typing::recognizer::{Recognizer, RecognizerParams};
 use stereotype_typing::register::RegistrationParams;
@@ -102,9 +102,34 @@ pub struct HandArgs {
     /// $STEREOTYPE_MODELS or ~/.cache/stereotype/models; scripts/fetch-models.sh installs them).
     #[arg(long, value_name = "DIR")]
     pub models: Option<PathBuf>,
+    /// With --hands fused: the landmarks name the depth tips' fingers but add no tips of their
+    /// own (a finger without a depth tip stays missing instead of taking its landmark tip).
+    #[arg(long)]
+    pub no_fill_in: bool,
 }
 
 impl HandArgs {
+    /// The learned landmarks' parameters these flags ask for.
+    ///
+    /// # Errors
+    /// `--no-fill-in` without `--hands fused` (it would change nothing).
+    pub fn landmarks(&self) -> anyhow::Result<LandmarkParams> {
+        if self.no_fill_in && self.hands != HandsMode::Fused {
+            bail!(
+                "--no-fill-in applies to --hands fused only (got --hands {})",
+                match self.hands {
+                    HandsMode::Depth => "depth",
+                    HandsMode::Landmarks => "landmarks",
+                    HandsMode::Fused => "fused",
+                }
+            );
+        }
+        Ok(LandmarkParams {
+            fill_in: !self.no_fill_in,
+            ..LandmarkParams::default()
+        })
+    }
+
     /// The recogniser's fingertip source.
     #[must_use]
     pub fn source(&self) -> HandSource {
@@ -486,6 +511,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut params = RecognizerParams {
         verifier_threshold: a.model.press_threshold,
         hands: a.hands.source(),
+        landmarks: a.hands.landmarks()?,
         ..RecognizerParams::default()
     };
     let (profile, profile_verifier) = load_profile(a.learn.profile.as_deref(), &a.model, &layout)?;
@@ -647,4 +673,43 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         println!("{}", out.text);
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Flags {
+        #[command(flatten)]
+        hands: HandArgs,
+    }
+
+    fn parse(args: &[&str]) -> HandArgs {
+        Flags::try_parse_from(std::iter::once("t").chain(args.iter().copied()))
+            .expect("flags parse")
+            .hands
+    }
+
+    /// `--no-fill-in` turns the fused mode's fill-ins off (they are on by default), and is
+    /// refused, naming the mode, with the other modes.
+    #[test]
+    fn no_fill_in_applies_to_fused_only() {
+        let fused = parse(&["--hands", "fused"]).landmarks().expect("fused");
+        assert!(fused.fill_in);
+        let bare = parse(&["--hands", "fused", "--no-fill-in"])
+            .landmarks()
+            .expect("fused");
+        assert!(!bare.fill_in);
+        for mode in ["depth", "landmarks"] {
+            let e = parse(&["--hands", mode, "--no-fill-in"])
+                .landmarks()
+                .expect_err("not fused");
+            assert!(
+                e.to_string().contains(&format!("got --hands {mode}")),
+                "{e}"
+            );
+        }
+    }
 }
