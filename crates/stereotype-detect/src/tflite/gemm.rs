@@ -152,14 +152,14 @@ impl ARows {
     }
 
     /// Whether `m` rows of this layout read `k` values each within `len` values: the row
-    /// starts never decrease (so the last row reads furthest) and the last run of the last
-    /// row ends inside the buffer.
+    /// starts never decrease and the runs of a row start further on one after the other (so
+    /// the last run of the last row reads furthest), and that run ends inside the buffer.
+    /// Runs may overlap (they are only read).
     fn fits(&self, m: usize, k: usize, len: usize) -> bool {
         self.group > 0
             && self.segs > 0
             && self.segs * self.seg_len == k
             && self.group_step >= (self.group - 1) * self.row_step
-            && (self.segs == 1 || self.seg_stride >= self.seg_len)
             && (m == 0
                 || self.start(m - 1) + (self.segs - 1) * self.seg_stride + self.seg_len <= len)
     }
