@@ -374,22 +374,33 @@ unsafe fn block_avx2<const R: usize, const V: usize>(
     // starts here.
     let ap: [*const f32; R] =
         std::array::from_fn(|r| unsafe { a.as_ptr().add(rows.start(i0 + r)) });
+    // One term `kk` of the sum: the panel's row `kk` times column `j` of the R rows.
+    // SAFETY (of each use): kk < k (segs · seg_len = k) and the panel holds k · 8V values;
+    // j lies in a run of each row i0 + r, inside `a` (the caller's guarantee).
+    let step = |acc: &mut [[__m256; V]; R], j: usize, kk: usize| unsafe {
+        let w: [__m256; V] = std::array::from_fn(|v| _mm256_loadu_ps(pp.add(kk * 8 * V + 8 * v)));
+        for r in 0..R {
+            let av = _mm256_set1_ps(*ap[r].add(j));
+            for v in 0..V {
+                acc[r][v] = _mm256_fmadd_ps(av, w[v], acc[r][v]);
+            }
+        }
+    };
     let mut kk = 0;
     for s in 0..rows.segs {
         let run = s * rows.seg_stride;
-        for j in run..run + rows.seg_len {
-            let mut w = [_mm256_setzero_ps(); V];
-            for (v, wv) in w.iter_mut().enumerate() {
-                // SAFETY: kk < k (segs · seg_len = k) and the panel holds k · 8V values.
-                *wv = unsafe { _mm256_loadu_ps(pp.add(kk * 8 * V + 8 * v)) };
-            }
-            for r in 0..R {
-                // SAFETY: j lies in run s of row i0 + r, inside `a` (the caller's guarantee).
-                let av = _mm256_set1_ps(unsafe { *ap[r].add(j) });
-                for v in 0..V {
-                    acc[r][v] = _mm256_fmadd_ps(av, w[v], acc[r][v]);
-                }
-            }
+        let end = run + rows.seg_len;
+        let mut j = run;
+        // Two terms per iteration: the 6×16 block's 20 vector instructions per term leave
+        // too little room in a 4-wide issue for the loop's own counters.
+        while j + 2 <= end {
+            step(&mut acc, j, kk);
+            step(&mut acc, j + 1, kk + 1);
+            j += 2;
+            kk += 2;
+        }
+        if j < end {
+            step(&mut acc, j, kk);
             kk += 1;
         }
     }

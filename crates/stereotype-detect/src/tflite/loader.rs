@@ -33,6 +33,9 @@ pub enum OpKind {
     Reshape,
     Concatenation,
     ResizeBilinear,
+    /// A `CONV_2D 1×1 → DEPTHWISE_CONV_2D → CONV_2D 1×1` chain (the first link optional) run
+    /// as one step by row bands (fused by the loader; not a schema operator).
+    ConvBlock,
 }
 
 /// Geometry of a 2-D window operator on NHWC tensors with batch 1.
@@ -72,9 +75,34 @@ impl Fused {
     };
 }
 
+/// A 1×1 stride-1 convolution inside a [`Block`].
+#[derive(Debug)]
+pub(crate) struct Pointwise {
+    pub w: PackedB,
+    pub act: Activation,
+}
+
+/// `x → [1×1 expand] → depthwise → 1×1 project (+ fused ADD / PRELU) → y`, run by bands of
+/// output rows so that the intermediate maps stay in cache ([`fuse_blocks`]).
+#[derive(Debug)]
+pub(crate) struct Block {
+    pub x: usize,
+    pub y: usize,
+    /// The expanding convolution; `None` when the depthwise convolution reads `x`.
+    pub expand: Option<Pointwise>,
+    /// Depthwise filter `[kh, kw, c]` (multiplier 1), bias, geometry and activation.
+    pub dw_w: Vec<f32>,
+    pub dw_bias: Vec<f32>,
+    pub dw: Geom,
+    pub dw_act: Activation,
+    pub project: Pointwise,
+    pub fused: Fused,
+}
+
 /// A prepared operator. Tensor fields are indices into the value table.
 #[derive(Debug)]
 pub(crate) enum Op {
+    Block(Box<Block>),
     Conv {
         x: usize,
         y: usize,
@@ -181,6 +209,7 @@ pub(crate) enum Broadcast {
 impl Op {
     pub(crate) fn kind(&self) -> OpKind {
         match self {
+            Op::Block(_) => OpKind::ConvBlock,
             Op::Conv { .. } => OpKind::Conv2d,
             Op::Depthwise { .. } => OpKind::DepthwiseConv2d,
             Op::FullyConnected { .. } => OpKind::FullyConnected,
@@ -199,6 +228,10 @@ impl Op {
     /// The tensors the operator reads (constants included).
     fn inputs(&self) -> Vec<usize> {
         match self {
+            Op::Block(b) => std::iter::once(b.x)
+                .chain(b.fused.residual)
+                .chain(b.fused.alpha)
+                .collect(),
             Op::Conv { x, fused, .. } => std::iter::once(*x)
                 .chain(fused.residual)
                 .chain(fused.alpha)
@@ -220,6 +253,7 @@ impl Op {
     /// The tensor the operator writes.
     pub(crate) fn output(&self) -> usize {
         match self {
+            Op::Block(b) => b.y,
             Op::Conv { y, .. }
             | Op::Depthwise { y, .. }
             | Op::FullyConnected { y, .. }
@@ -239,6 +273,15 @@ impl Op {
     fn rename(&mut self, f: impl Fn(usize) -> usize) {
         let one = |t: &mut usize| *t = f(*t);
         match self {
+            Op::Block(b) => {
+                one(&mut b.x);
+                one(&mut b.y);
+                b.fused
+                    .residual
+                    .iter_mut()
+                    .chain(b.fused.alpha.iter_mut())
+                    .for_each(one);
+            }
             Op::Conv { x, y, fused, .. } => {
                 one(x);
                 one(y);
@@ -273,17 +316,38 @@ impl Op {
                 g.ih, g.iw, g.ic, g.oh, g.ow, g.oc, g.kh, g.kw, g.sh
             )
         };
+        let tail = |f: &Fused| {
+            format!(
+                "{}{}",
+                if f.residual.is_some() { " +Add" } else { "" },
+                if f.alpha.is_some() { " +Prelu" } else { "" }
+            )
+        };
         match self {
-            Op::Conv { g, fused, .. } => format!(
-                "Conv2d {}{}{}",
-                geo(g),
-                if fused.residual.is_some() {
-                    " +Add"
-                } else {
-                    ""
-                },
-                if fused.alpha.is_some() { " +Prelu" } else { "" }
-            ),
+            Op::Block(b) => {
+                let g = &b.dw;
+                let expand = match &b.expand {
+                    Some(e) => format!("{}x{}x{} 1x1 -> ", g.ih, g.iw, e.w.k),
+                    None => String::new(),
+                };
+                format!(
+                    "ConvBlock {expand}{}x{}x{} dw k{}x{} s{} -> {}x{}x{} 1x1 -> {}x{}x{}{}",
+                    g.ih,
+                    g.iw,
+                    g.ic,
+                    g.kh,
+                    g.kw,
+                    g.sh,
+                    g.oh,
+                    g.ow,
+                    g.oc,
+                    g.oh,
+                    g.ow,
+                    b.project.w.n,
+                    tail(&b.fused)
+                )
+            }
+            Op::Conv { g, fused, .. } => format!("Conv2d {}{}", geo(g), tail(fused)),
             Op::Depthwise { g, .. } | Op::Pool { g, .. } => {
                 format!("{:?} {}", self.kind(), geo(g))
             }
@@ -738,7 +802,8 @@ pub(crate) fn load(bytes: &[u8]) -> Result<(Graph, Vec<Vec<f32>>), ModelError> {
             ops.push(op);
         }
     }
-    let mut ops = fuse(ops, &outputs, &mut cx.values);
+    let ops = fuse(ops, &outputs, &mut cx.values);
+    let mut ops = fuse_blocks(ops, &outputs, &mut cx.values);
     share_buffers(&mut ops, &inputs, &outputs, &mut cx.values);
     let graph = Graph {
         names,
@@ -828,6 +893,115 @@ fn fuse(ops: Vec<Op>, graph_outputs: &[usize], values: &mut [Vec<f32>]) -> Vec<O
         }
         slots[at] = Some(op);
         done[at] = true;
+    }
+    slots.into_iter().flatten().collect()
+}
+
+/// Runs `CONV_2D 1×1 → DEPTHWISE_CONV_2D → CONV_2D 1×1` chains (MobileNet's inverted
+/// residuals; without the first link, BlazePalm's blocks) as one [`Block`] step, so that the
+/// expanded map is made and used a band of rows at a time instead of going through memory
+/// whole (the full landmark model's first expansion is 112×112×64, 3.2 MB). Runs after
+/// [`fuse`]: the projection keeps its fused `ADD` / `PRELU`.
+///
+/// A chain is taken when the depthwise convolution has multiplier 1 and every output row's
+/// window starts inside the input or its top padding, and its output has exactly one reader,
+/// not a graph output: a 1×1 stride-1 unpadded convolution that reads it as its input. The
+/// expanding link is taken too when the depthwise input is written by a 1×1 stride-1
+/// unpadded convolution with nothing fused and only the depthwise convolution reads it. The
+/// block runs at the projection's position (every tensor it reads exists by then, as in
+/// [`fuse`]) and the intermediate tensors' buffers are freed. Results are those of the
+/// unfused chain bit for bit: every value is computed by the same kernels in the same order.
+fn fuse_blocks(ops: Vec<Op>, graph_outputs: &[usize], values: &mut [Vec<f32>]) -> Vec<Op> {
+    let nt = values.len();
+    let mut uses = vec![0usize; nt];
+    let mut reader = vec![usize::MAX; nt];
+    let mut writer = vec![usize::MAX; nt];
+    for (i, op) in ops.iter().enumerate() {
+        for t in op.inputs() {
+            uses[t] += 1;
+            reader[t] = i;
+        }
+        writer[op.output()] = i;
+    }
+    for &t in graph_outputs {
+        uses[t] += 1;
+    }
+    let single = |t: usize| uses[t] == 1 && reader[t] != usize::MAX;
+    let pointwise =
+        |g: &Geom| g.kh == 1 && g.kw == 1 && g.sh == 1 && g.sw == 1 && g.pt == 0 && g.pl == 0;
+    let mut slots: Vec<Option<Op>> = ops.into_iter().map(Some).collect();
+    for i in 0..slots.len() {
+        let Some(Op::Depthwise {
+            x, y, mult: 1, g, ..
+        }) = &slots[i]
+        else {
+            continue;
+        };
+        let (x, y, dg) = (*x, *y, *g);
+        if !single(y) || dg.oh == 0 || (dg.oh - 1) * dg.sh >= dg.ih + dg.pt {
+            continue;
+        }
+        let j = reader[y];
+        let project_ok = matches!(
+            &slots[j],
+            Some(Op::Conv { x: px, g: pg, .. }) if *px == y && pointwise(pg) && pg.ic == dg.oc
+        );
+        if !project_ok {
+            continue;
+        }
+        let e = writer[x];
+        let expand_ok = e != usize::MAX
+            && single(x)
+            && matches!(
+                &slots[e],
+                Some(Op::Conv { g: eg, fused, .. })
+                    if pointwise(eg)
+                        && eg.oc == dg.ic
+                        && fused.residual.is_none()
+                        && fused.alpha.is_none()
+            );
+        let (
+            Some(Op::Depthwise {
+                w: dw_w,
+                bias: dw_bias,
+                act: dw_act,
+                ..
+            }),
+            Some(Op::Conv {
+                y: py,
+                w: pw,
+                act: pact,
+                fused,
+                ..
+            }),
+        ) = (slots[i].take(), slots[j].take())
+        else {
+            unreachable!("both slots were matched above");
+        };
+        let (bx, expand) = match expand_ok.then(|| slots[e].take()).flatten() {
+            Some(Op::Conv {
+                x: ex,
+                w: ew,
+                act: eact,
+                ..
+            }) => {
+                values[x] = Vec::new();
+                (ex, Some(Pointwise { w: ew, act: eact }))
+            }
+            _ => (x, None),
+        };
+        values[y] = Vec::new();
+        slots[j] = Some(Op::Block(Box::new(Block {
+            x: bx,
+            y: py,
+            expand,
+            dw_w,
+            dw_bias,
+            dw: dg,
+            dw_act,
+            project: Pointwise { w: pw, act: pact },
+            fused,
+        })));
     }
     slots.into_iter().flatten().collect()
 }
@@ -1235,6 +1409,78 @@ mod tests {
             kind: OpKind::Relu,
             x,
             y,
+        }
+    }
+
+    /// A 1×1 convolution `x → y` on a 6×6 map, `ic` channels in, `oc` out.
+    fn pointwise(x: usize, y: usize, ic: usize, oc: usize, residual: Option<usize>) -> Op {
+        let g = super::super::ops::tests::geom(6, 6, ic, 1, 1, 1, true);
+        Op::Conv {
+            x,
+            y,
+            w: PackedB::new(ic, oc, &vec![0.0; oc], |_, _| 0.0),
+            g: Geom { oc, ..g },
+            act: Activation::Relu6,
+            fused: Fused {
+                residual,
+                ..Fused::NONE
+            },
+        }
+    }
+
+    /// `0 → expand → 1 → depthwise → 2 → project (+ residual 0) → 3`, with `extra` read
+    /// by a `RELU` into tensor 4 (a graph output) or not at all.
+    fn chain(extra: Option<usize>) -> (Vec<Op>, Vec<Vec<f32>>) {
+        let values: Vec<Vec<f32>> = [4 * 36, 8 * 36, 8 * 36, 4 * 36, 8 * 36]
+            .iter()
+            .map(|&n| vec![0.0; n])
+            .collect();
+        let mut ops = vec![
+            pointwise(0, 1, 4, 8, None),
+            Op::Depthwise {
+                x: 1,
+                y: 2,
+                w: vec![0.0; 9 * 8],
+                bias: vec![0.0; 8],
+                mult: 1,
+                g: super::super::ops::tests::geom(6, 6, 8, 3, 1, 1, true),
+                act: Activation::Relu6,
+            },
+            pointwise(2, 3, 8, 4, Some(0)),
+        ];
+        if let Some(t) = extra {
+            ops.insert(2, relu(t, 4));
+        }
+        (ops, values)
+    }
+
+    /// The whole chain becomes one block that reads 0 and writes 3 (residual kept, the two
+    /// intermediate buffers freed); a second reader of the expanded map leaves the expansion
+    /// out of the block; a second reader of the depthwise output, or that output being a
+    /// graph output, leaves the chain alone.
+    #[test]
+    fn blocks_fuse_only_single_reader_chains() {
+        let (ops, mut values) = chain(None);
+        let ops = fuse_blocks(ops, &[3], &mut values);
+        let [Op::Block(b)] = &ops[..] else {
+            panic!("{ops:?}");
+        };
+        assert!(b.x == 0 && b.y == 3 && b.expand.is_some() && b.fused.residual == Some(0));
+        assert!(values[1].is_empty() && values[2].is_empty());
+
+        let (ops, mut values) = chain(Some(1));
+        let ops = fuse_blocks(ops, &[3, 4], &mut values);
+        assert_eq!(ops.len(), 3, "{ops:?}");
+        assert!(matches!(&ops[0], Op::Conv { y: 1, .. }));
+        assert!(matches!(&ops[2], Op::Block(b) if b.x == 1 && b.expand.is_none()));
+        assert!(!values[1].is_empty() && values[2].is_empty());
+
+        for (extra, outputs) in [(Some(2), &[3, 4][..]), (None, &[2, 3][..])] {
+            let (ops, mut values) = chain(extra);
+            let n = ops.len();
+            let ops = fuse_blocks(ops, outputs, &mut values);
+            assert_eq!(ops.len(), n);
+            assert!(ops.iter().all(|op| !matches!(op, Op::Block(_))));
         }
     }
 

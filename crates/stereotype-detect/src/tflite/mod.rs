@@ -224,7 +224,9 @@ impl Model {
             .collect()
     }
 
-    /// The operators of the graph in execution order (folded `DEQUANTIZE`s excluded).
+    /// The steps of the execution plan in order: the graph's operators, with folded
+    /// `DEQUANTIZE`s left out and fused chains as one step (a `CONV_2D` that stores its
+    /// `ADD` / `PRELU`, and [`OpKind::ConvBlock`] for a 1×1 → depthwise → 1×1 chain).
     #[must_use]
     pub fn operators(&self) -> Vec<OpKind> {
         self.graph.ops.iter().map(loader::Op::kind).collect()

@@ -3,7 +3,7 @@
 
 use super::Activation;
 use super::gemm::{self, Epilogue, PackedB};
-use super::loader::{Broadcast, Geom, Op, OpKind};
+use super::loader::{Block, Broadcast, Geom, Op, OpKind};
 
 /// Runs one operator, reading its inputs from `values` and replacing its output buffer.
 pub(crate) fn execute(op: &Op, values: &mut [Vec<f32>], scratch: &mut Vec<f32>) {
@@ -11,6 +11,14 @@ pub(crate) fn execute(op: &Op, values: &mut [Vec<f32>], scratch: &mut Vec<f32>) 
     let mut out = std::mem::take(&mut values[y]);
     let v = &*values;
     match op {
+        Op::Block(b) => {
+            let ep = Epilogue {
+                residual: b.fused.residual.map(|t| &v[t][..]),
+                res_act: b.fused.res_act,
+                alpha: b.fused.alpha.map(|t| &v[t][..]),
+            };
+            block(b, &v[b.x], &ep, block_band(b), scratch, &mut out);
+        }
         Op::Conv {
             x,
             w,
@@ -223,6 +231,143 @@ fn conv(
             act,
             &band_ep,
             &mut out[first..][..rows * g.oc],
+        );
+        oy0 = oy1;
+    }
+}
+
+/// Bytes of the depthwise input rows a [`Block`] band reads (expanded rows held in scratch):
+/// with the band's depthwise output and the weights, well inside a 1 MiB L2.
+const BAND_BYTES: usize = 256 * 1024;
+
+/// Output rows per band of `b`: bands sized by [`band_rows`] where the map is large against
+/// the weights, which every band reads again; otherwise one band (the 14×14 and 7×7 blocks of
+/// the landmark models, whose 0.3–1.8 MB of weights outweigh their maps).
+fn block_band(b: &Block) -> usize {
+    let g = &b.dw;
+    let expand = b.expand.as_ref().map_or(0, |e| e.w.k * e.w.n);
+    let weights = (expand + b.project.w.k * b.project.w.n) * 4;
+    if 4 * weights >= g.ih * g.iw * g.ic * 4 {
+        g.oh.max(1)
+    } else {
+        band_rows(g, BAND_BYTES)
+    }
+}
+
+/// Output rows per [`Block`] band: as many as keep the input rows their depthwise windows
+/// read within `bytes` (at least one).
+fn band_rows(g: &Geom, bytes: usize) -> usize {
+    let fit = bytes / (g.iw * g.ic * 4).max(1);
+    let span = (g.kh - 1) * g.dh + 1;
+    (fit.saturating_sub(span) / g.sh + 1).clamp(1, g.oh.max(1))
+}
+
+/// Runs a fused [`Block`] by bands of `band` output rows: the expanding convolution makes the
+/// depthwise input rows the band reads (keeping the rows it shares with the previous band),
+/// the depthwise convolution makes the band's rows, and the projection writes them to `out`
+/// through the epilogue. Per value the same kernels and order as the unfused chain.
+fn block(
+    b: &Block,
+    x: &[f32],
+    ep: &Epilogue<'_>,
+    band: usize,
+    scratch: &mut Vec<f32>,
+    out: &mut [f32],
+) {
+    let g = &b.dw;
+    let (row, n) = (g.iw * g.ic, b.project.w.n);
+    let cin = b.expand.as_ref().map_or(g.ic, |e| e.w.k);
+    let band = band.max(1);
+    // Input rows `[a, z)` read by output rows `[oy0, oy1)` (the fuser checked that every
+    // window starts inside the input or its top padding).
+    let reads = |oy0: usize, oy1: usize| {
+        let z = ((oy1 - 1) * g.sh + (g.kh - 1) * g.dh + 1)
+            .saturating_sub(g.pt)
+            .min(g.ih);
+        ((oy0 * g.sh).saturating_sub(g.pt).min(z), z)
+    };
+    let most = (band - 1) * g.sh + (g.kh - 1) * g.dh + 1;
+    let mid_len = if b.expand.is_some() {
+        most.min(g.ih) * row
+    } else {
+        0
+    };
+    let dw_len = band.min(g.oh) * g.ow * g.oc;
+    if g.oh == 0
+        || x.len() < g.ih * g.iw * cin
+        || out.len() < g.oh * g.ow * n
+        || b.project.w.k != g.oc
+    {
+        debug_assert!(g.oh == 0, "block buffers shorter than the geometry");
+        return;
+    }
+    if scratch.len() < mid_len + dw_len {
+        scratch.resize(mid_len + dw_len, 0.0);
+    }
+    let (mid, dwo) = scratch.split_at_mut(mid_len);
+    let mut held = (0, 0);
+    let mut oy0 = 0;
+    while oy0 < g.oh {
+        let oy1 = (oy0 + band).min(g.oh);
+        let (a, z) = reads(oy0, oy1);
+        let src: &[f32] = match &b.expand {
+            Some(e) => {
+                // Rows of the previous band that this one reads again move to the front.
+                let keep = if held.0 <= a && a < held.1 {
+                    (held.1 - a).min(z - a)
+                } else {
+                    0
+                };
+                if keep > 0 {
+                    let from = (a - held.0) * row;
+                    mid.copy_within(from..from + keep * row, 0);
+                }
+                let fresh = z - a - keep;
+                gemm::gemm_ep(
+                    &x[(a + keep) * g.iw * cin..],
+                    cin,
+                    fresh * g.iw,
+                    &e.w,
+                    e.act,
+                    &Epilogue::NONE,
+                    &mut mid[keep * row..],
+                );
+                held = (a, z);
+                &mid[..(z - a) * row]
+            }
+            None => &x[a * row..z * row],
+        };
+        // The band as a convolution of its own: rows `a..z` are its input, and the padding
+        // above its first row is what remains of the top padding there.
+        let gb = Geom {
+            ih: z - a,
+            oh: oy1 - oy0,
+            pt: g.pt + a - oy0 * g.sh,
+            ..*g
+        };
+        let m = (oy1 - oy0) * g.ow;
+        depthwise(
+            src,
+            &b.dw_w,
+            &b.dw_bias,
+            1,
+            &gb,
+            b.dw_act,
+            &mut dwo[..m * g.oc],
+        );
+        let first = oy0 * g.ow * n;
+        let band_ep = Epilogue {
+            residual: ep.residual.map(|r| r.get(first..).unwrap_or_default()),
+            ..*ep
+        };
+        gemm::gemm_ep(
+            &dwo[..m * g.oc],
+            g.oc,
+            m,
+            &b.project.w,
+            b.project.act,
+            &band_ep,
+            &mut out[first..][..m * n],
         );
         oy0 = oy1;
     }
@@ -609,6 +754,106 @@ pub(crate) mod tests {
     /// a strided 1×1) against a direct f64 convolution with TFLite's padding. Both GEMM kernels
     /// round each product once or twice in f32: |Δ| ≤ k · 2⁻²³ · Σ|x·w| with k ≤ 75 terms here,
     /// so the bound used is 1e-5 · (1 + Σ|x·w|).
+    /// A fused [`Block`] against the unfused chain (1×1 expansion over the whole map, the
+    /// depthwise convolution, the 1×1 projection with a residual, its clamp and slopes),
+    /// bit for bit: the same kernels make every value in the same order, only by bands. Bands
+    /// of 1, 2, 3 rows (row sharing between bands at stride 1 and 2, a last band shorter
+    /// than the others), the size [`band_rows`] picks, and one band; with and without the
+    /// expansion; 3×3 and 5×5, SAME and VALID, stride 1 and 2, odd sizes.
+    #[test]
+    fn blocks_match_the_unfused_chain() {
+        use super::super::loader::{Fused, Pointwise};
+        // (ih, iw, cin, cmid, cout, k, s, same)
+        let cases = [
+            (9, 11, 5, 24, 7, 3, 1, true),
+            (10, 9, 4, 16, 8, 3, 2, true),
+            (11, 12, 3, 40, 9, 5, 1, true),
+            (13, 7, 6, 24, 5, 5, 2, true),
+            (9, 10, 8, 17, 6, 3, 1, false),
+            (12, 11, 3, 8, 16, 5, 2, false),
+        ];
+        let val = |i: usize, p: usize, q: usize| ((i * p % q) as f32 - (q / 2) as f32) / q as f32;
+        for (n, &(ih, iw, cin, cmid, cout, k, s, same)) in cases.iter().enumerate() {
+            let dg = geom(ih, iw, cmid, k, s, 1, same);
+            let x: Vec<f32> = (0..ih * iw * cin)
+                .map(|i| 2.0 * val(i + n, 7919, 211))
+                .collect();
+            let packed = |kk: usize, nn: usize, salt: usize| {
+                let w: Vec<f32> = (0..kk * nn).map(|i| val(i + salt, 104_729, 97)).collect();
+                let bias: Vec<f32> = (0..nn).map(|j| val(j + salt, 31, 17)).collect();
+                PackedB::new(kk, nn, &bias, |a, b| w[a * nn + b])
+            };
+            let dw_w: Vec<f32> = (0..k * k * cmid).map(|i| val(i + n, 613, 89)).collect();
+            let dw_bias: Vec<f32> = (0..cmid).map(|j| val(j, 13, 11)).collect();
+            let m_out = dg.oh * dg.ow;
+            let residual: Vec<f32> = (0..m_out * cout).map(|i| val(i, 211, 101)).collect();
+            let alpha: Vec<f32> = (0..cout).map(|j| 0.1 + 0.05 * j as f32).collect();
+            let ep = Epilogue {
+                residual: Some(&residual),
+                res_act: Activation::Relu6,
+                alpha: Some(&alpha),
+            };
+            for expanded in [true, false] {
+                let src = if expanded { &x[..] } else { &x[..0] };
+                // The unfused chain.
+                let mid: Vec<f32> = if expanded {
+                    let mut mid = vec![f32::NAN; ih * iw * cmid];
+                    let e = packed(cin, cmid, 1);
+                    gemm::gemm(src, cin, ih * iw, &e, Activation::Relu6, &mut mid);
+                    mid
+                } else {
+                    (0..ih * iw * cmid).map(|i| val(i + n, 7919, 211)).collect()
+                };
+                let mut dwo = vec![f32::NAN; m_out * cmid];
+                depthwise(&mid, &dw_w, &dw_bias, 1, &dg, Activation::Relu, &mut dwo);
+                let p = packed(cmid, cout, 2);
+                let mut want = vec![f32::NAN; m_out * cout];
+                gemm::gemm_ep(&dwo, cmid, m_out, &p, Activation::None, &ep, &mut want);
+                let b = Block {
+                    x: 0,
+                    y: 1,
+                    expand: expanded.then(|| Pointwise {
+                        w: packed(cin, cmid, 1),
+                        act: Activation::Relu6,
+                    }),
+                    dw_w: dw_w.clone(),
+                    dw_bias: dw_bias.clone(),
+                    dw: dg,
+                    dw_act: Activation::Relu,
+                    project: Pointwise {
+                        w: p,
+                        act: Activation::None,
+                    },
+                    fused: Fused {
+                        residual: None,
+                        res_act: Activation::None,
+                        alpha: None,
+                    },
+                };
+                let input = if expanded { &x[..] } else { &mid[..] };
+                for band in [1, 2, 3, band_rows(&dg, 4 * iw * cmid * 4), dg.oh] {
+                    let mut scratch = Vec::new();
+                    let mut got = vec![f32::NAN; m_out * cout];
+                    block(&b, input, &ep, band, &mut scratch, &mut got);
+                    let bad = got
+                        .iter()
+                        .zip(&want)
+                        .position(|(g, w)| g.to_bits() != w.to_bits());
+                    if let Some(i) = bad {
+                        panic!(
+                            "case {n} expanded={expanded} band {band}: value {i} (pixel {}, \
+                             channel {}) {} vs {}",
+                            i / cout,
+                            i % cout,
+                            got[i],
+                            want[i]
+                        );
+                    }
+                }
+            }
+        }
+    }
+
     #[test]
     fn conv_paths_match_direct() {
         // (ih, iw, ic, oc, k, s, dh, dw, same)
