@@ -61,10 +61,27 @@ pub fn lr_check_row(left: &mut [f32], right: &[i32], max_diff: u32) {
 /// Reusable buffers of [`speckle_filter`].
 #[derive(Debug, Default)]
 pub struct SpeckleScratch {
-    vals: Vec<f32>,
-    labels: Vec<u32>,
-    stack: Vec<u32>,
-    roots: Vec<u32>,
+    bands: Vec<RunBand>,
+    /// Union–find over all runs (global index = band offset + run), used on band roots.
+    parent: Vec<u32>,
+    /// Pixels per component root.
+    size: Vec<u32>,
+    /// First global run index of each band.
+    offsets: Vec<u32>,
+}
+
+/// The runs of one band of rows: maximal horizontal stretches of valid pixels whose neighbours
+/// differ by at most the speckle range (each is inside one component).
+#[derive(Debug, Default)]
+struct RunBand {
+    /// `[x0, x1)` of each run, row by row.
+    runs: Vec<(u32, u32)>,
+    /// Index of the first run of each row, plus the run count.
+    row_start: Vec<u32>,
+    /// Band-local union–find parent of each run; after labelling, its band-local root.
+    parent: Vec<u32>,
+    /// Pixels of each band-local root (0 for other runs).
+    size: Vec<u32>,
 }
 
 /// Rows per band of the parallel speckle labelling (fixed: the partition, hence the output, is
@@ -81,68 +98,104 @@ fn find(parent: &mut [u32], mut i: u32) -> u32 {
     i
 }
 
-/// Union–find labelling of one band of `vals` (rows `y0..`, `w` wide): `parent` (the band's part,
-/// global indices) ends with each valid pixel pointing at its band-local root, `size[root]` the
-/// band-local component size; invalid pixels get `u32::MAX`.
-fn label_band(
-    vals: &[f32],
-    w: usize,
-    y0: usize,
-    max_diff: f32,
-    parent: &mut [u32],
-    size: &mut [u32],
-) {
-    let base = y0 * w;
-    let rows = parent.len() / w;
-    for y in 0..rows {
-        for x in 0..w {
-            let i = y * w + x;
-            let v = vals[i];
-            if v.is_nan() {
-                parent[i] = u32::MAX;
-                continue;
-            }
-            // NaN neighbours fail the comparison.
-            let left = x > 0 && (vals[i - 1] - v).abs() <= max_diff;
-            let up = y > 0 && (vals[i - w] - v).abs() <= max_diff;
-            let g = (base + i) as u32;
-            parent[i] = match (left, up) {
-                (false, false) => g,
-                (true, false) => parent[i - 1],
-                (false, true) => parent[i - w],
-                // Inside a region both neighbours usually hold the same label already.
-                (true, true) if parent[i - 1] == parent[i - w] => parent[i - 1],
-                (true, true) => {
-                    let a = find_off(parent, parent[i - 1], base);
-                    let b = find_off(parent, parent[i - w], base);
-                    let (lo, hi) = (a.min(b), a.max(b));
-                    parent[hi as usize - base] = lo;
-                    lo
-                }
-            };
-        }
+/// Joins the trees of `a` and `b` (the smaller root index becomes the root).
+fn union(parent: &mut [u32], a: u32, b: u32) {
+    let (a, b) = (find(parent, a), find(parent, b));
+    if a != b {
+        parent[a.max(b) as usize] = a.min(b);
     }
-    // Flatten to the local roots and count.
-    size.fill(0);
-    for i in 0..parent.len() {
-        if parent[i] != u32::MAX {
-            let r = find_off(parent, parent[i], base);
-            parent[i] = r;
-            size[r as usize - base] += 1;
+}
+
+/// Appends the runs of one row: stretches of valid pixels whose left neighbour differs by at
+/// most `max_diff` (a NaN fails the comparison, so it ends a run).
+fn row_runs(v: &[f32], max_diff: f32, runs: &mut Vec<(u32, u32)>) {
+    let w = v.len();
+    let mut x = 0;
+    while x < w {
+        if v[x].is_nan() {
+            x += 1;
+            continue;
+        }
+        let s = x;
+        x += 1;
+        while x < w && (v[x] - v[x - 1]).abs() <= max_diff {
+            x += 1;
+        }
+        runs.push((s as u32, x as u32));
+    }
+}
+
+/// Calls `join(i, j)` for every pair of runs `ra[i]` (row values `va`) and `rb[j]` (row `vb`,
+/// the row below) that overlap in a column whose two pixels differ by at most `max_diff`.
+fn join_rows(
+    va: &[f32],
+    ra: &[(u32, u32)],
+    vb: &[f32],
+    rb: &[(u32, u32)],
+    max_diff: f32,
+    mut join: impl FnMut(usize, usize),
+) {
+    let (mut i, mut j) = (0, 0);
+    while i < ra.len() && j < rb.len() {
+        let ((a0, a1), (b0, b1)) = (ra[i], rb[j]);
+        let (lo, hi) = (a0.max(b0) as usize, a1.min(b1) as usize);
+        if lo < hi
+            && va[lo..hi]
+                .iter()
+                .zip(&vb[lo..hi])
+                .any(|(&p, &q)| (q - p).abs() <= max_diff)
+        {
+            join(i, j);
+        }
+        if a1 < b1 {
+            i += 1;
+        } else {
+            j += 1;
         }
     }
 }
 
-/// [`find`] on a band slice whose entry 0 is global index `base`.
-fn find_off(parent: &mut [u32], mut i: u32, base: usize) -> u32 {
-    loop {
-        let p = parent[i as usize - base];
-        if p == i {
-            return i;
-        }
-        let pp = parent[p as usize - base];
-        parent[i as usize - base] = pp;
-        i = pp;
+/// Runs, band-local union–find and band-local sizes of rows `y0..y0 + rows` of `disp`.
+fn label_band(
+    disp: &ImageViewMut<'_, f32>,
+    y0: usize,
+    rows: usize,
+    max_diff: f32,
+    b: &mut RunBand,
+) {
+    b.runs.clear();
+    b.row_start.clear();
+    for y in y0..y0 + rows {
+        b.row_start.push(b.runs.len() as u32);
+        row_runs(disp.row(y), max_diff, &mut b.runs);
+    }
+    b.row_start.push(b.runs.len() as u32);
+    let n = b.runs.len();
+    b.parent.clear();
+    b.parent.extend(0..n as u32);
+    for r in 1..rows {
+        let (pa, pb, pc) = (
+            b.row_start[r - 1] as usize,
+            b.row_start[r] as usize,
+            b.row_start[r + 1] as usize,
+        );
+        let (runs, parent) = (&b.runs, &mut b.parent);
+        join_rows(
+            disp.row(y0 + r - 1),
+            &runs[pa..pb],
+            disp.row(y0 + r),
+            &runs[pb..pc],
+            max_diff,
+            |i, j| union(parent, (pa + i) as u32, (pb + j) as u32),
+        );
+    }
+    b.size.clear();
+    b.size.resize(n, 0);
+    for i in 0..n {
+        let r = find(&mut b.parent, i as u32);
+        b.parent[i] = r;
+        let (x0, x1) = b.runs[i];
+        b.size[r as usize] += x1 - x0;
     }
 }
 
@@ -159,83 +212,81 @@ pub fn speckle_filter(
         return;
     }
     let (w, h) = (disp.width(), disp.height());
-    let n = w * h;
-    if n == 0 {
+    if w == 0 || h == 0 {
         return;
     }
     // Components of the graph whose edges join 4-neighbours, both valid, differing by at most
-    // `max_diff_px` — the regions OpenCV's flood fill grows. Union–find per fixed row band in
-    // parallel (sequential memory, few branches), then the band seams are merged on the band
-    // roots, then every pixel looks up its component size.
-    let vals = &mut scratch.vals;
-    vals.clear();
-    for y in 0..h {
-        vals.extend_from_slice(disp.row(y));
-    }
-    let local = &mut scratch.labels;
-    local.clear();
-    local.resize(n, u32::MAX);
-    let size = &mut scratch.stack;
-    size.clear();
-    size.resize(n, 0);
-    let band = SPECKLE_BAND * w;
+    // `max_diff_px` — the regions OpenCV's flood fill grows. Each row splits into runs that lie
+    // inside one component; union–find over the runs per fixed row band in parallel, then the
+    // band seams are merged on the band roots, then every small component's runs become NaN.
+    let nbands = h.div_ceil(SPECKLE_BAND);
+    let SpeckleScratch {
+        bands,
+        parent,
+        size,
+        offsets,
+    } = scratch;
+    bands.resize_with(nbands, RunBand::default);
     {
-        let vals = &vals[..];
-        local
-            .par_chunks_mut(band)
-            .zip(size.par_chunks_mut(band))
-            .enumerate()
-            .for_each(|(b, (par, sz))| {
-                let y0 = b * SPECKLE_BAND;
-                label_band(
-                    &vals[y0 * w..y0 * w + par.len()],
-                    w,
-                    y0,
-                    max_diff_px,
-                    par,
-                    sz,
-                );
-            });
+        let view = &*disp;
+        bands.par_iter_mut().enumerate().for_each(|(b, band)| {
+            let y0 = b * SPECKLE_BAND;
+            label_band(view, y0, SPECKLE_BAND.min(h - y0), max_diff_px, band);
+        });
     }
-    // Seams: union the band roots of vertically joined pixels (global forest in `roots`).
-    let roots = &mut scratch.roots;
-    roots.clear();
-    roots.extend(0..n as u32);
-    for y in (SPECKLE_BAND..h).step_by(SPECKLE_BAND) {
-        for x in 0..w {
-            let (i, j) = (y * w + x, (y - 1) * w + x);
-            if local[i] != u32::MAX
-                && local[j] != u32::MAX
-                && (vals[i] - vals[j]).abs() <= max_diff_px
-            {
-                let a = find(roots, local[i]);
-                let b = find(roots, local[j]);
-                if a != b {
-                    let (lo, hi) = (a.min(b), a.max(b));
-                    roots[hi as usize] = lo;
-                }
-            }
+    // Global union–find on band roots: sizes first, then the seams.
+    offsets.clear();
+    let mut total = 0u32;
+    for b in bands.iter() {
+        offsets.push(total);
+        total += b.runs.len() as u32;
+    }
+    parent.clear();
+    parent.extend(0..total);
+    size.clear();
+    for b in bands.iter() {
+        size.extend_from_slice(&b.size);
+    }
+    for k in 1..nbands {
+        let (up, dn) = (&bands[k - 1], &bands[k]);
+        let y = k * SPECKLE_BAND;
+        let rows_up = up.row_start.len() - 1;
+        let ra = &up.runs[up.row_start[rows_up - 1] as usize..];
+        let rb = &dn.runs[..dn.row_start[1] as usize];
+        let (oa, ob, pa0) = (
+            offsets[k - 1],
+            offsets[k],
+            up.row_start[rows_up - 1] as usize,
+        );
+        join_rows(disp.row(y - 1), ra, disp.row(y), rb, max_diff_px, |i, j| {
+            let ga = oa + up.parent[pa0 + i];
+            let gb = ob + dn.parent[j];
+            union(parent, ga, gb);
+        });
+    }
+    // Band-root sizes onto the global roots (a global root is the smallest index of its
+    // component, so it comes before every other member), then every index onto its root.
+    for i in 0..total as usize {
+        let r = find(parent, i as u32);
+        parent[i] = r;
+        if r as usize != i && size[i] != 0 {
+            size[r as usize] += size[i];
+            size[i] = 0;
         }
     }
-    // Band-root sizes onto the global roots (only band roots have a size).
-    // Global roots are the smallest index of their component, so they come first.
-    for r in 0..n {
-        if size[r] != 0 && roots[r] != r as u32 {
-            let g = find(roots, r as u32);
-            roots[r] = g;
-            size[g as usize] += size[r];
-        }
-    }
-    let (local, roots, size) = (&local[..], &roots[..], &size[..]);
+    let (parent, size, offsets) = (&parent[..], &size[..], &offsets[..]);
     disp.par_row_bands_mut(SPECKLE_BAND)
-        .for_each(|(y0, mut band)| {
-            for i in 0..band.height() {
-                let y = y0 + i;
-                for (x, d) in band.row_mut(i).iter_mut().enumerate() {
-                    let l = local[y * w + x];
-                    // A band root points at its global root directly (set above).
-                    if l != u32::MAX && size[roots[l as usize] as usize] <= max_size {
-                        *d = f32::NAN;
+        .zip(bands.par_iter())
+        .enumerate()
+        .for_each(|(k, ((_, mut out), b))| {
+            let off = offsets[k] as usize;
+            for i in 0..out.height() {
+                let row = out.row_mut(i);
+                for r in b.row_start[i] as usize..b.row_start[i + 1] as usize {
+                    let g = parent[off + b.parent[r] as usize];
+                    if size[g as usize] <= max_size {
+                        let (x0, x1) = b.runs[r];
+                        row[x0 as usize..x1 as usize].fill(f32::NAN);
                     }
                 }
             }
@@ -428,7 +479,7 @@ mod tests {
         let mut g = stereotype_testkit::rng(99);
         // Random piecewise maps with NaN holes; heights cross several 32-row bands, so regions
         // span band seams; one thread count and two give the same result.
-        for case in 0..6 {
+        for case in 0..9 {
             let (w, h) = (30 + g.random_range(0..50), 20 + g.random_range(0..100));
             let levels = [3.0f32, 6.0, 20.0][case % 3];
             let mut d = Image::<f32>::from_fn(w, h, |_, _| {
@@ -446,7 +497,27 @@ mod tests {
                     }
                 }
             }
-            let (max_size, max_diff) = ([4, 20, 100][case % 3], [0.5f32, 1.0, 0.0][case / 2 % 3]);
+            // Cases 6..: BM's sub-pixel speckle range (1/8 px) on sub-pixel values (short runs),
+            // an all-NaN row, and a fully valid last band.
+            if case >= 6 {
+                for y in 0..h {
+                    for x in 0..w {
+                        let v = d.get_mut(x, y).unwrap();
+                        if v.is_finite() {
+                            *v += ((x * 7 + y * 3) % 5) as f32 * 0.06;
+                        }
+                    }
+                }
+                for x in 0..w {
+                    *d.get_mut(x, h / 2).unwrap() = f32::NAN;
+                    *d.get_mut(x, h - 1).unwrap() = 1.0;
+                }
+            }
+            let (max_size, max_diff) = if case >= 6 {
+                ([4, 30, 200][case % 3], 0.125f32)
+            } else {
+                ([4, 20, 100][case % 3], [0.5f32, 1.0, 0.0][case / 2 % 3])
+            };
             let mut want = d.clone();
             speckle_reference(&mut want, max_size, max_diff);
             for threads in [1, 2] {

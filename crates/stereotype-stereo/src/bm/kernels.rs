@@ -192,7 +192,9 @@ impl AccKernels for u32 {
 
 /// OpenCV's x-Sobel prefilter of one row: `clamp(gx, −cap, cap) + cap` with
 /// `gx = (p[x+1] − p[x−1]) + 2(c[x+1] − c[x−1]) + (n[x+1] − n[x−1])`, border columns set to `cap`.
-pub(crate) fn xsobel_row(p: &[u8], c: &[u8], n: &[u8], cap: i32, out: &mut [u8]) {
+/// `|gx| ≤ 1020`, so 16-bit lanes hold it (the loop vectorises 16 pixels per AVX2 register).
+#[inline(always)]
+fn xsobel_row_impl(p: &[u8], c: &[u8], n: &[u8], cap: i32, out: &mut [u8]) {
     let w = out.len();
     if w < 3 {
         out.fill(cap as u8);
@@ -201,13 +203,17 @@ pub(crate) fn xsobel_row(p: &[u8], c: &[u8], n: &[u8], cap: i32, out: &mut [u8])
     let (p, c, n) = (&p[..w], &c[..w], &n[..w]);
     out[0] = cap as u8;
     out[w - 1] = cap as u8;
-    for x in 1..w - 1 {
-        let g = (i32::from(p[x + 1]) - i32::from(p[x - 1]))
-            + 2 * (i32::from(c[x + 1]) - i32::from(c[x - 1]))
-            + (i32::from(n[x + 1]) - i32::from(n[x - 1]));
-        out[x] = (g.clamp(-cap, cap) + cap) as u8;
+    let cap = cap as i16;
+    let inner = &mut out[1..w - 1];
+    for (i, o) in inner.iter_mut().enumerate() {
+        let g = (i16::from(p[i + 2]) - i16::from(p[i]))
+            + 2 * (i16::from(c[i + 2]) - i16::from(c[i]))
+            + (i16::from(n[i + 2]) - i16::from(n[i]));
+        *o = (g.clamp(-cap, cap) + cap) as u8;
     }
 }
+kernels!(xsobel_row_impl => xsobel_row_scalar, xsobel_row_sse41, xsobel_row_avx2, xsobel_row;
+    (p: &[u8], c: &[u8], n: &[u8], cap: i32, out: &mut [u8]));
 
 #[cfg(test)]
 mod tests {
@@ -242,6 +248,31 @@ mod tests {
             let m2 = box_step_u16(isa, &mut acc, &add, &sub);
             assert_eq!((a1, m1), (acc, m2), "{isa:?}");
             assert!(m0 <= 2000);
+        }
+    }
+
+    #[test]
+    fn xsobel_builds_match_scalar() {
+        let mut r = stereotype_testkit::rng(8);
+        for w in [1usize, 2, 3, 17, 64, 101] {
+            let rows: Vec<Vec<u8>> = (0..3)
+                .map(|_| (0..w).map(|_| r.random()).collect())
+                .collect();
+            for cap in [1, 31, 63] {
+                let mut want = vec![0u8; w];
+                xsobel_row_scalar(&rows[0], &rows[1], &rows[2], cap, &mut want);
+                // The reference formula in `i32`.
+                for x in 1..w.saturating_sub(1) {
+                    let d = |v: &[u8]| i32::from(v[x + 1]) - i32::from(v[x - 1]);
+                    let g = d(&rows[0]) + 2 * d(&rows[1]) + d(&rows[2]);
+                    assert_eq!(i32::from(want[x]), g.clamp(-cap, cap) + cap);
+                }
+                for isa in Isa::available() {
+                    let mut got = vec![7u8; w];
+                    xsobel_row(isa, &rows[0], &rows[1], &rows[2], cap, &mut got);
+                    assert_eq!(got, want, "{isa:?} w {w} cap {cap}");
+                }
+            }
         }
     }
 }

@@ -310,6 +310,7 @@ impl BlockMatcher {
             self.pf_r = Image::new(w, h);
         }
         let cap = self.params.prefilter_cap as i32;
+        let isa = self.isa;
         for (src, dst) in [(left, &mut self.pf_l), (right, &mut self.pf_r)] {
             match self.params.prefilter {
                 Prefilter::XSobel => {
@@ -318,6 +319,7 @@ impl BlockMatcher {
                             let y = y0 + i;
                             let (p, n) = (y.saturating_sub(1), (y + 1).min(h - 1));
                             kernels::xsobel_row(
+                                isa,
                                 src.row(p),
                                 src.row(y),
                                 src.row(n),
@@ -335,8 +337,10 @@ impl BlockMatcher {
     }
 }
 
-/// OpenCV `prefilterNorm`: `((5c + 4-neighbours)·g − Σwindow·s) >> 10`, clamped to ±cap, + cap,
-/// with `g = size²/8`, `s = (1024 + g)/(2g)`; borders replicate.
+/// OpenCV `prefilterNorm`: `((4c + 4-neighbours)·g·s − Σwindow·s) >> 10`, clamped to ±cap
+/// and offset by cap, with `g = size²/8`, `s = (1024 + g)/(2g)` (integer divisions;
+/// `8·g·s ≈ size²·s`, so the response is the pixel's contrast with its window's mean);
+/// borders are replicated for the neighbours and the window alike.
 fn normalized_response(
     src: &ImageView<'_, u8>,
     dst: &mut Image<u8>,
@@ -345,39 +349,46 @@ fn normalized_response(
     ii: &mut Vec<u32>,
 ) {
     let (w, h) = (src.width(), src.height());
-    let (w1, r) = (w + 1, size / 2);
+    if w == 0 || h == 0 {
+        return;
+    }
+    let r = size / 2;
+    // Integral image of the source padded by `r` replicated pixels on every side. Sums wrap
+    // (`u32`); a window's sum is far below 2³², so the wrapped differences are exact.
+    let (pw, ph) = (w + 2 * r, h + 2 * r);
+    let w1 = pw + 1;
     ii.clear();
-    ii.resize(w1 * (h + 1), 0);
-    for y in 0..h {
-        let row = src.row(y);
+    ii.resize(w1 * (ph + 1), 0);
+    let clamp = |v: usize, n: usize| v.saturating_sub(r).min(n - 1);
+    for py in 0..ph {
+        let row = src.row(clamp(py, h));
         let mut s = 0u32;
-        for x in 0..w {
-            s += u32::from(row[x]);
-            ii[(y + 1) * w1 + x + 1] = ii[y * w1 + x + 1] + s;
+        for px in 0..pw {
+            s = s.wrapping_add(u32::from(row[clamp(px, w)]));
+            ii[(py + 1) * w1 + px + 1] = ii[py * w1 + px + 1].wrapping_add(s);
         }
     }
-    let scale_g = (size * size / 8) as i64;
-    let scale_s = (1024 + scale_g) / (scale_g * 2);
+    let g = (size * size / 8) as i64;
+    let scale_s = (1024 + g) / (g * 2);
+    let scale_g = g * scale_s;
     let at = |x: usize, y: usize| i64::from(src.row(y)[x]);
     for y in 0..h {
-        let (y0, y1) = (y.saturating_sub(r), (y + r + 1).min(h));
+        let (up, down) = (y.saturating_sub(1), (y + 1).min(h - 1));
         let out = dst.row_mut(y);
         #[allow(clippy::needless_range_loop)]
         for x in 0..w {
-            let (x0, x1) = (x.saturating_sub(r), (x + r + 1).min(w));
-            let sum = i64::from(ii[y1 * w1 + x1])
-                - i64::from(ii[y0 * w1 + x1])
-                - i64::from(ii[y1 * w1 + x0])
-                + i64::from(ii[y0 * w1 + x0]);
-            // Replicated-border window: scale the clipped sum to the full window area.
-            let area = ((x1 - x0) * (y1 - y0)) as i64;
-            let sum = sum * (size * size) as i64 / area;
-            let c = at(x, y) * 5
+            // Padded rows y..=y + 2r, columns x..=x + 2r: the window around (x, y).
+            let (x1, y1) = (x + 2 * r + 1, y + 2 * r + 1);
+            let sum = ii[y1 * w1 + x1]
+                .wrapping_sub(ii[y * w1 + x1])
+                .wrapping_sub(ii[y1 * w1 + x])
+                .wrapping_add(ii[y * w1 + x]);
+            let c = at(x, y) * 4
                 + at(x.saturating_sub(1), y)
                 + at((x + 1).min(w - 1), y)
-                + at(x, y.saturating_sub(1))
-                + at(x, (y + 1).min(h - 1));
-            let v = ((c * scale_g - sum * scale_s) >> 10) as i32;
+                + at(x, up)
+                + at(x, down);
+            let v = ((c * scale_g - i64::from(sum) * scale_s) >> 10) as i32;
             out[x] = (v.clamp(-cap, cap) + cap) as u8;
         }
     }

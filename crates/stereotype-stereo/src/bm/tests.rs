@@ -67,27 +67,22 @@ fn isa_levels_and_thread_counts_agree() {
             speckle_range_px: 1.0,
             ..Default::default()
         };
-        let want = BlockMatcher::new(p)
-            .unwrap()
-            .with_isa(Isa::Scalar)
-            .unwrap()
-            .compute_alloc(&l.view(), &r.view())
-            .unwrap();
-        for isa in Isa::available() {
-            let mut m = BlockMatcher::new(p).unwrap().with_isa(isa).unwrap();
-            let got = m.compute_alloc(&l.view(), &r.view()).unwrap();
-            assert_eq!(bits(&got), bits(&want), "{isa:?}");
-        }
-        let mut outs = Vec::new();
-        for threads in [1, 2] {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
-            outs.push(pool.install(|| run(p, &l, &r)));
-        }
-        assert_eq!(bits(&outs[0]), bits(&outs[1]));
+        let what = format!("{pf:?}");
+        assert_isas_agree(p, &l, &r, &what);
+        assert_threads_agree(p, &l, &r, &what);
     }
+}
+
+/// The default matcher in a 1- and a 2-thread pool, bit for bit.
+fn assert_threads_agree(p: BlockMatchParams, l: &Image<u8>, r: &Image<u8>, what: &str) {
+    let [one, two] = [1, 2].map(|threads| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| run(p, l, r))
+    });
+    assert_eq!(bits(&one), bits(&two), "{what}: threads");
 }
 
 #[test]
@@ -246,4 +241,105 @@ fn simd_band_is_bit_exact_on_middlebury() -> Result<(), Box<dyn std::error::Erro
         assert_isas_agree(p, &l, &r, &format!("teddy nd {nd}"));
     }
     Ok(())
+}
+
+/// The AVX2 band (register variant for disparity counts 16..=128, memory variant for 144 and
+/// 256) on odd widths, negative and positive `min_disparity`, small and large box sums, with
+/// and without the left border, uniqueness, LR check and sub-pixel: equal to the scalar
+/// reference bit for bit, and the same for 1 and 2 threads (images tall enough for several
+/// bands).
+#[test]
+fn simd_band_variants_and_threads_match_reference() {
+    use rand::RngExt;
+    let mut g = stereotype_testkit::rng(4242);
+    let cases: [(u32, u32, u32); 9] = [
+        (16, 5, 31),
+        (32, 23, 31),
+        (48, 9, 63),
+        (64, 25, 31),
+        (80, 13, 20),
+        (112, 31, 31),
+        (128, 15, 31),
+        (144, 11, 31),
+        (256, 7, 15),
+    ];
+    for (case, &(nd, block, cap)) in cases.iter().enumerate() {
+        let w = nd as usize + 2 * block as usize + 21 + 2 * g.random_range(0..20);
+        let h = 150 + g.random_range(0..60);
+        let (l, r, _) = slanted_pair(w, h, f64::from(nd) / 2.5, 0.04, 100 + case as u64);
+        let p = BlockMatchParams {
+            num_disparities: nd,
+            min_disparity: [0, -3, 2][case % 3],
+            block_size: block,
+            prefilter_cap: cap,
+            uniqueness_ratio: [15, 0, 10][case % 3],
+            texture_threshold: [10, 0][case % 2],
+            lr_max_diff: [Some(1), Some(0), None][case % 3],
+            subpixel: case % 4 != 2,
+            match_left_border: case % 2 == 1,
+            speckle_window_size: 30,
+            speckle_range_px: 0.5,
+            ..Default::default()
+        };
+        let what = format!("case {case}: nd {nd} block {block} cap {cap} {w}x{h}");
+        assert_isas_agree(p, &l, &r, &what);
+        assert_threads_agree(p, &l, &r, &what);
+    }
+}
+
+/// The normalized-response prefilter against OpenCV's `prefilterNorm` written out per pixel
+/// (4 × centre + the 4 neighbours, the window summed by loops, `g·s` and `s` as OpenCV's
+/// integer scales, every coordinate clamped: OpenCV replicates the borders) on every pixel,
+/// borders included, and on images smaller than the window: equal exactly. And matching on it
+/// finds the slanted plane (≥ 60 % of pixels, where the margins leave ≈ 67 % matchable; 99 %
+/// within 1 px): a prefilter that saturates (as one with the wrong scale did, every pixel at
+/// 0) leaves no texture and no output.
+#[test]
+fn normalized_response_is_opencvs_and_matches() {
+    use rand::RngExt;
+    let mut g = stereotype_testkit::rng(31);
+    for (w, h, size, cap) in [
+        (40usize, 30usize, 9usize, 31i32),
+        (40, 30, 5, 63),
+        (17, 12, 21, 15),
+        (1, 1, 9, 31),
+    ] {
+        let src = Image::<u8>::from_fn(w, h, |_, _| g.random());
+        let mut got = Image::<u8>::new(w, h);
+        normalized_response(&src.view(), &mut got, size, cap, &mut Vec::new());
+        let gs = (size * size / 8) as i64;
+        let s = (1024 + gs) / (2 * gs);
+        let at = |x: i64, y: i64| {
+            let (x, y) = (x.clamp(0, w as i64 - 1), y.clamp(0, h as i64 - 1));
+            i64::from(*src.get(x as usize, y as usize).unwrap())
+        };
+        let r = (size / 2) as i64;
+        for y in 0..h as i64 {
+            for x in 0..w as i64 {
+                let sum: i64 = (y - r..=y + r)
+                    .flat_map(|v| (x - r..=x + r).map(move |u| (u, v)))
+                    .map(|(u, v)| at(u, v))
+                    .sum();
+                let c = 4 * at(x, y) + at(x - 1, y) + at(x + 1, y) + at(x, y - 1) + at(x, y + 1);
+                let v = ((c * gs * s - sum * s) >> 10) as i32;
+                let want = (v.clamp(-cap, cap) + cap) as u8;
+                let at = (x as usize, y as usize);
+                assert_eq!(
+                    got.get(at.0, at.1),
+                    Some(&want),
+                    "{w}x{h} size {size} {at:?}"
+                );
+            }
+        }
+    }
+    let (l, r, gt) = slanted_pair(200, 150, 20.0, 0.03, 5);
+    let p = BlockMatchParams {
+        num_disparities: 48,
+        block_size: 11,
+        prefilter: Prefilter::NormalizedResponse { size: 9 },
+        ..Default::default()
+    };
+    let (n, ok, _) = errors(&run(p, &l, &r), &gt);
+    assert!(n > 200 * 150 * 6 / 10, "density {n}");
+    assert!(ok as f64 >= 0.99 * n as f64, "{ok} of {n} within 1 px");
 }

@@ -381,6 +381,15 @@ fn resize_pad(v: &mut Vec<u16>, pixels: usize, nd: usize) {
 }
 
 impl Ctx<'_> {
+    /// `nd / 16` when the hand-written fused path passes run (AVX2, 16..=128 disparities).
+    fn fused_chunks(&self) -> Option<usize> {
+        #[cfg(target_arch = "x86_64")]
+        if self.isa == Isa::Avx2 && self.nd % 16 == 0 && (1..=8).contains(&(self.nd / 16)) {
+            return Some(self.nd / 16);
+        }
+        None
+    }
+
     fn pad(&self) -> usize {
         self.nd + self.p.min_disparity.unsigned_abs() as usize + 1
     }
@@ -457,7 +466,6 @@ impl Ctx<'_> {
         let (w, h, nd) = (self.w, self.h, self.nd);
         let nds = nd + 2;
         let p = &self.p;
-        let p1 = p.p1 as u16;
         let y1 = y0 + out.height();
         let two_pass = !p.paths.up().is_empty();
         let ys = y0.saturating_sub(WARMUP_ROWS);
@@ -488,60 +496,29 @@ impl Ctx<'_> {
         for (step, y) in (ys..ye).enumerate() {
             self.cost_row(y, sc);
             let is_out = (y0..y1).contains(&y);
-            let Scratch {
-                cost,
-                prev,
-                cur,
-                prev_min,
-                cur_min,
-                p2,
-                p2h,
-                zero,
-                hbuf,
-                srow,
-                vol,
-                ..
-            } = sc;
-            let s: &mut [u16] = if !is_out {
-                &mut srow[..0]
+            let rows = if !is_out {
+                0..0
             } else if two_pass {
-                &mut vol[(y - y0) * w * nd..(y - y0 + 1) * w * nd]
+                (y - y0) * w * nd..(y - y0 + 1) * w * nd
             } else {
-                srow.fill(0);
-                &mut srow[..]
+                0..w * nd
             };
-            if is_out {
-                let [pf, pb] = p2h;
-                self.p2_row(y, Some(y), -1, pf);
-                self.p2_row(y, Some(y), 1, pb);
-                kernels::horizontal(self.isa, cost, s, nd, p1, pf, pb, zero, hbuf);
-            }
-            for (i, &dx) in p.paths.down().iter().enumerate() {
-                self.p2_row(y, y.checked_sub(1), dx, &mut p2[i]);
-                kernels::row_step(
-                    self.isa,
-                    cost,
-                    &prev[i],
-                    &prev_min[i],
-                    &mut cur[i],
-                    &mut cur_min[i],
-                    s,
-                    nd,
-                    dx,
-                    p1,
-                    &p2[i],
-                    zero,
-                    step == 0,
-                    is_out,
-                );
-                std::mem::swap(&mut prev[i], &mut cur[i]);
-                std::mem::swap(&mut prev_min[i], &mut cur_min[i]);
-            }
+            let mut sums = std::mem::take(if two_pass { &mut sc.vol } else { &mut sc.srow });
+            let s = &mut sums[rows];
+            self.path_row(
+                sc,
+                y,
+                p.paths.down(),
+                y.checked_sub(1),
+                step == 0,
+                is_out,
+                s,
+                true,
+            );
             if is_out && !two_pass {
-                let srow = std::mem::take(&mut sc.srow);
-                self.finish_row(y, &srow, out.row_mut(y - y0), sc);
-                sc.srow = srow;
+                self.finish_row(y, &sums, out.row_mut(y - y0), sc);
             }
+            *(if two_pass { &mut sc.vol } else { &mut sc.srow }) = sums;
         }
         if !two_pass {
             return;
@@ -550,24 +527,116 @@ impl Ctx<'_> {
         for (step, y) in (ys..ye).rev().enumerate() {
             self.cost_row(y, sc);
             let is_out = (y0..y1).contains(&y);
-            let Scratch {
-                cost,
-                prev,
-                cur,
-                prev_min,
-                cur_min,
-                p2,
-                zero,
-                vol,
-                ..
-            } = sc;
-            let s: &mut [u16] = if is_out {
-                &mut vol[(y - y0) * w * nd..(y - y0 + 1) * w * nd]
+            let rows = if is_out {
+                (y - y0) * w * nd..(y - y0 + 1) * w * nd
             } else {
-                &mut vol[..0]
+                0..0
             };
-            for (i, &dx) in p.paths.up().iter().enumerate() {
-                self.p2_row(y, (y + 1 < h).then_some(y + 1), dx, &mut p2[i]);
+            let mut vol = std::mem::take(&mut sc.vol);
+            let next = (y + 1 < h).then_some(y + 1);
+            self.path_row(
+                sc,
+                y,
+                p.paths.up(),
+                next,
+                step == 0,
+                false,
+                &mut vol[rows.clone()],
+                false,
+            );
+            if is_out {
+                self.finish_row(y, &vol[rows], out.row_mut(y - y0), sc);
+            }
+            sc.vol = vol;
+        }
+    }
+
+    /// One row `y` of the aggregation: the vertical / diagonal paths `dirs` (from row `py`, the
+    /// row before in the pass's direction; `first` on the pass's first row) and, with `horiz`,
+    /// both horizontal paths; the sum of their costs goes into `s` (empty on warm-up rows),
+    /// replacing what it held when `write` (the row's first pass), added to it otherwise. The
+    /// fused AVX2 passes where [`Self::fused_chunks`] allows, the reference kernels otherwise;
+    /// then the path buffers rotate.
+    #[allow(clippy::too_many_arguments)]
+    fn path_row(
+        &self,
+        sc: &mut Scratch,
+        y: usize,
+        dirs: &[i32],
+        py: Option<usize>,
+        first: bool,
+        horiz: bool,
+        s: &mut [u16],
+        write: bool,
+    ) {
+        let (nd, p1) = (self.nd, self.p.p1 as u16);
+        let is_out = !s.is_empty();
+        let Scratch {
+            cost,
+            prev,
+            cur,
+            prev_min,
+            cur_min,
+            p2,
+            p2h: [pf, pb],
+            zero,
+            hbuf,
+            ..
+        } = sc;
+        for (i, &dx) in dirs.iter().enumerate() {
+            self.p2_row(y, py, dx, &mut p2[i]);
+        }
+        if horiz {
+            self.p2_row(y, Some(y), -1, pf);
+            self.p2_row(y, Some(y), 1, pb);
+        }
+        let done = 'fused: {
+            #[cfg(target_arch = "x86_64")]
+            if let Some(n) = self.fused_chunks() {
+                let mode = match (is_out, write) {
+                    (false, _) => simd::SumMode::None,
+                    (true, true) => simd::SumMode::Write,
+                    (true, false) => simd::SumMode::Add,
+                };
+                // SAFETY: `fused_chunks` is `Some` only at `Isa::Avx2` (probed) with
+                // `nd = 16·n`, `n ≤ 8`; `dirs` has 1 or 3 directions (`SgmPaths`); the
+                // buffers have the sizes the kernels assert (set in `band`).
+                unsafe {
+                    simd::down_row(
+                        n,
+                        dirs.len(),
+                        horiz,
+                        cost,
+                        prev,
+                        prev_min,
+                        cur,
+                        cur_min,
+                        dirs,
+                        p1,
+                        p2,
+                        pf,
+                        zero,
+                        first,
+                        s,
+                        mode,
+                    );
+                    if horiz {
+                        simd::horizontal_bwd(n, cost, s, p1, pb);
+                    }
+                }
+                break 'fused true;
+            }
+            false
+        };
+        if !done {
+            // The reference kernels add into `s`.
+            if write {
+                s.fill(0);
+            }
+            if horiz {
+                kernels::horizontal(self.isa, cost, s, nd, p1, pf, pb, zero, hbuf);
+            }
+            for (i, &dx) in dirs.iter().enumerate() {
                 kernels::row_step(
                     self.isa,
                     cost,
@@ -581,22 +650,14 @@ impl Ctx<'_> {
                     p1,
                     &p2[i],
                     zero,
-                    step == 0,
+                    first,
                     is_out,
                 );
-                std::mem::swap(&mut prev[i], &mut cur[i]);
-                std::mem::swap(&mut prev_min[i], &mut cur_min[i]);
             }
-            if is_out {
-                let vol = std::mem::take(&mut sc.vol);
-                self.finish_row(
-                    y,
-                    &vol[(y - y0) * w * nd..(y - y0 + 1) * w * nd],
-                    out.row_mut(y - y0),
-                    sc,
-                );
-                sc.vol = vol;
-            }
+        }
+        for i in 0..dirs.len() {
+            std::mem::swap(&mut prev[i], &mut cur[i]);
+            std::mem::swap(&mut prev_min[i], &mut cur_min[i]);
         }
     }
 

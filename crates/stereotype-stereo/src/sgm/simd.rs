@@ -217,6 +217,268 @@ pub(crate) unsafe fn census_row_avx2(rows: &[&[u8]; 7], out: &mut [u64]) {
     }
 }
 
+/// How a fused row pass treats the aggregated costs `s` of its row.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub(crate) enum SumMode {
+    /// Warm-up row: no output, `s` untouched.
+    None,
+    /// `s = Σ L` over the pass's paths (the first pass of a row: no clearing needed).
+    Write,
+    /// `s += Σ L` (saturating; the sums never reach the bound, see `kernels`).
+    Add,
+}
+
+/// All lanes set to the minimum of `v`'s 16 `u16` lanes.
+#[target_feature(enable = "avx2")]
+#[inline]
+fn bmin16(v: __m256i) -> __m256i {
+    let m = _mm_min_epu16(_mm256_castsi256_si128(v), _mm256_extracti128_si256::<1>(v));
+    _mm256_broadcastw_epi16(_mm_minpos_epu16(m))
+}
+
+/// One recurrence step on 16 lanes: `min(min(b, min(a, e) + p1) − m, p2) + c`, which equals
+/// the reference `min(b, min(a, e) + p1, m + p2) − m + c` because every term is ≥ `m`.
+#[target_feature(enable = "avx2")]
+#[inline]
+fn step16(
+    a: __m256i,
+    b: __m256i,
+    e: __m256i,
+    c: __m256i,
+    p1: __m256i,
+    m: __m256i,
+    p2: __m256i,
+) -> __m256i {
+    let t = _mm256_min_epu16(b, _mm256_add_epi16(_mm256_min_epu16(a, e), p1));
+    _mm256_add_epi16(_mm256_min_epu16(_mm256_sub_epi16(t, m), p2), c)
+}
+
+/// The previous pixel's horizontal path costs shifted by one disparity: `(lane − 1, lane + 1)`
+/// of vector `k`, with the padding sentinel beyond both ends of the range.
+#[target_feature(enable = "avx2")]
+#[inline]
+fn shifted<const N: usize>(h: &[__m256i; N], k: usize, sent: __m256i) -> (__m256i, __m256i) {
+    let before = if k == 0 { sent } else { h[k - 1] };
+    let after = if k + 1 == N { sent } else { h[k + 1] };
+    // [before.hi, h.lo] and [h.hi, after.lo] feed the byte alignments across the 128-bit halves.
+    let t0 = _mm256_permute2x128_si256::<0x21>(before, h[k]);
+    let t1 = _mm256_permute2x128_si256::<0x21>(h[k], after);
+    (
+        _mm256_alignr_epi8::<14>(h[k], t0),
+        _mm256_alignr_epi8::<2>(t1, h[k]),
+    )
+}
+
+/// A row of the vertical / diagonal paths (`D` of them, directions `dx`, as
+/// [`super::kernels::row_step_scalar`] each) fused into one pass over the costs, with the
+/// left-to-right horizontal path when `HORIZ` ([`super::kernels::horizontal_scalar`]'s first
+/// half); the sum of the paths' costs goes into `s` by `mode`. One load of the costs and one
+/// update of `s` per pixel instead of one per path. The horizontal path keeps the previous
+/// pixel's costs in registers (`N` vectors), so no load waits on the store just made.
+///
+/// # Safety
+/// The CPU must have AVX2; `nd = 16·N`, `1 ≤ D ≤ 3`.
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+pub(crate) unsafe fn down_row_avx2<const N: usize, const D: usize, const HORIZ: bool>(
+    cost: &[u8],
+    prev: &[Vec<u16>; 3],
+    prev_min: &[Vec<u16>; 3],
+    cur: &mut [Vec<u16>; 3],
+    cur_min: &mut [Vec<u16>; 3],
+    dx: &[i32],
+    p1: u16,
+    p2: &[Vec<u16>; 3],
+    p2f: &[u16],
+    zero: &[u16],
+    first: bool,
+    s: &mut [u16],
+    mode: SumMode,
+) {
+    let nd = 16 * N;
+    let nds = nd + 2;
+    let w = cur_min[0].len();
+    assert!(D >= 1 && D <= 3 && dx.len() >= D && zero.len() == nds && cost.len() >= w * nd);
+    for i in 0..D {
+        assert!(prev[i].len() == w * nds && cur[i].len() == w * nds);
+        assert!(prev_min[i].len() == w && cur_min[i].len() == w && p2[i].len() >= w);
+    }
+    assert!(mode == SumMode::None || s.len() >= w * nd);
+    assert!(!HORIZ || (p2f.len() >= w && mode != SumMode::None));
+    let p1v = _mm256_set1_epi16(p1 as i16);
+    let sent = _mm256_set1_epi16(super::kernels::SENTINEL as i16);
+    let mut h = [_mm256_setzero_si256(); N];
+    let mut hm = _mm256_setzero_si256();
+    let sp = s.as_mut_ptr();
+    for x in 0..w {
+        let mut lp = [zero.as_ptr(); D];
+        let mut mv = [_mm256_setzero_si256(); D];
+        let mut p2v = [_mm256_setzero_si256(); D];
+        let mut mn = [_mm256_set1_epi16(-1); D];
+        let mut cp = [std::ptr::null_mut::<u16>(); D];
+        for i in 0..D {
+            let px = x as i64 + i64::from(dx[i]);
+            if !first && (0..w as i64).contains(&px) {
+                let px = px as usize;
+                lp[i] = prev[i][px * nds..(px + 1) * nds].as_ptr();
+                mv[i] = _mm256_set1_epi16(prev_min[i][px] as i16);
+            }
+            p2v[i] = _mm256_set1_epi16(p2[i][x] as i16);
+            cp[i] = cur[i][x * nds..(x + 1) * nds].as_mut_ptr();
+        }
+        let p2h = if HORIZ {
+            _mm256_set1_epi16(p2f[x] as i16)
+        } else {
+            p2v[0]
+        };
+        let mut hn = [_mm256_setzero_si256(); N];
+        let mut hmn = _mm256_set1_epi16(-1);
+        let cx = cost[x * nd..(x + 1) * nd].as_ptr();
+        for k in 0..N {
+            let o = 16 * k;
+            // SAFETY: `o + 16 ≤ nd`: the cost load reads `cost[x·nd + o..][..16]`; each `lp` is a
+            // padded row of `nds = nd + 2` lanes, so loads at `o`, `o + 1`, `o + 2` end by
+            // `o + 18 ≤ nds`; the store at `1 + o` ends by `o + 17 ≤ nds`; `s` holds `w·nd`.
+            unsafe {
+                let c = _mm256_cvtepu8_epi16(_mm_loadu_si128(cx.add(o).cast()));
+                let mut sum = _mm256_setzero_si256();
+                for i in 0..D {
+                    let a = _mm256_loadu_si256(lp[i].add(o).cast());
+                    let b = _mm256_loadu_si256(lp[i].add(o + 1).cast());
+                    let e = _mm256_loadu_si256(lp[i].add(o + 2).cast());
+                    let v = step16(a, b, e, c, p1v, mv[i], p2v[i]);
+                    _mm256_storeu_si256(cp[i].add(1 + o).cast(), v);
+                    mn[i] = _mm256_min_epu16(mn[i], v);
+                    sum = if i == 0 { v } else { _mm256_add_epi16(sum, v) };
+                }
+                if HORIZ {
+                    let (a, e) = shifted(&h, k, sent);
+                    let v = step16(a, h[k], e, c, p1v, hm, p2h);
+                    hn[k] = v;
+                    hmn = _mm256_min_epu16(hmn, v);
+                    sum = _mm256_add_epi16(sum, v);
+                }
+                let so = sp.add(x * nd + o).cast::<__m256i>();
+                match mode {
+                    SumMode::None => {}
+                    SumMode::Write => _mm256_storeu_si256(so, sum),
+                    SumMode::Add => {
+                        _mm256_storeu_si256(so, _mm256_adds_epu16(_mm256_loadu_si256(so), sum));
+                    }
+                }
+            }
+        }
+        for i in 0..D {
+            cur_min[i][x] = hmin16(mn[i]);
+        }
+        if HORIZ {
+            h = hn;
+            hm = bmin16(hmn);
+        }
+    }
+}
+
+/// The right-to-left horizontal path of one row ([`super::kernels::horizontal_scalar`]'s
+/// second half), added into `s`, with the previous pixel's costs in registers.
+///
+/// # Safety
+/// The CPU must have AVX2; `16·N` disparities.
+#[target_feature(enable = "avx2")]
+pub(crate) unsafe fn horizontal_bwd_avx2<const N: usize>(
+    cost: &[u8],
+    s: &mut [u16],
+    p1: u16,
+    p2b: &[u16],
+) {
+    let nd = 16 * N;
+    let w = p2b.len();
+    assert!(cost.len() >= w * nd && s.len() >= w * nd);
+    let p1v = _mm256_set1_epi16(p1 as i16);
+    let sent = _mm256_set1_epi16(super::kernels::SENTINEL as i16);
+    let mut h = [_mm256_setzero_si256(); N];
+    let mut hm = _mm256_setzero_si256();
+    for x in (0..w).rev() {
+        let p2h = _mm256_set1_epi16(p2b[x] as i16);
+        let cx = cost[x * nd..(x + 1) * nd].as_ptr();
+        let sx = s[x * nd..(x + 1) * nd].as_mut_ptr();
+        let mut hn = [_mm256_setzero_si256(); N];
+        let mut hmn = _mm256_set1_epi16(-1);
+        for k in 0..N {
+            // SAFETY: `16k + 16 ≤ nd`: inside this pixel's `nd` costs and sums.
+            unsafe {
+                let c = _mm256_cvtepu8_epi16(_mm_loadu_si128(cx.add(16 * k).cast()));
+                let (a, e) = shifted(&h, k, sent);
+                let v = step16(a, h[k], e, c, p1v, hm, p2h);
+                hn[k] = v;
+                hmn = _mm256_min_epu16(hmn, v);
+                let so = sx.add(16 * k).cast::<__m256i>();
+                _mm256_storeu_si256(so, _mm256_adds_epu16(_mm256_loadu_si256(so), v));
+            }
+        }
+        h = hn;
+        hm = bmin16(hmn);
+    }
+}
+
+/// [`down_row_avx2`] for `n = nd / 16` in `1..=8` and `d` (1 or 3) paths.
+///
+/// # Safety
+/// As [`down_row_avx2`]; `n` in `1..=8` and `d` in `{1, 3}` (else it panics).
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+pub(crate) unsafe fn down_row(
+    n: usize,
+    d: usize,
+    horiz: bool,
+    cost: &[u8],
+    prev: &[Vec<u16>; 3],
+    prev_min: &[Vec<u16>; 3],
+    cur: &mut [Vec<u16>; 3],
+    cur_min: &mut [Vec<u16>; 3],
+    dx: &[i32],
+    p1: u16,
+    p2: &[Vec<u16>; 3],
+    p2f: &[u16],
+    zero: &[u16],
+    first: bool,
+    s: &mut [u16],
+    mode: SumMode,
+) {
+    macro_rules! go {
+        ($($n:literal)*) => {
+            match (n, d, horiz) {
+                $(
+                    ($n, 1, false) => down_row_avx2::<$n, 1, false>(cost, prev, prev_min, cur, cur_min, dx, p1, p2, p2f, zero, first, s, mode),
+                    ($n, 1, true) => down_row_avx2::<$n, 1, true>(cost, prev, prev_min, cur, cur_min, dx, p1, p2, p2f, zero, first, s, mode),
+                    ($n, 3, false) => down_row_avx2::<$n, 3, false>(cost, prev, prev_min, cur, cur_min, dx, p1, p2, p2f, zero, first, s, mode),
+                    ($n, 3, true) => down_row_avx2::<$n, 3, true>(cost, prev, prev_min, cur, cur_min, dx, p1, p2, p2f, zero, first, s, mode),
+                )*
+                _ => unreachable!("fused SGM rows: nd / 16 = {n} paths {d}"),
+            }
+        };
+    }
+    // SAFETY: AVX2 and the sizes are this function's preconditions.
+    unsafe { go!(1 2 3 4 5 6 7 8) }
+}
+
+/// [`horizontal_bwd_avx2`] for `n = nd / 16` in `1..=8`.
+///
+/// # Safety
+/// As [`horizontal_bwd_avx2`]; `n` in `1..=8` (else it panics).
+#[target_feature(enable = "avx2")]
+pub(crate) unsafe fn horizontal_bwd(n: usize, cost: &[u8], s: &mut [u16], p1: u16, p2b: &[u16]) {
+    macro_rules! go {
+        ($($n:literal)*) => {
+            match n {
+                $( $n => horizontal_bwd_avx2::<$n>(cost, s, p1, p2b), )*
+                _ => unreachable!("fused SGM rows: nd / 16 = {n}"),
+            }
+        };
+    }
+    // SAFETY: AVX2 and the sizes are this function's preconditions.
+    unsafe { go!(1 2 3 4 5 6 7 8) }
+}
+
 #[cfg(test)]
 mod tests {
     //! Bit-exact against the scalar kernels on random rows (ties included: costs drawn from a

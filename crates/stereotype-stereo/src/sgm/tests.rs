@@ -37,6 +37,29 @@ fn slanted_plane_every_mode() {
     }
 }
 
+/// `with_isa(isa)` against `with_isa(Scalar)` for every ISA of this CPU, bit for bit; returns
+/// the scalar reference's output (which must have valid pixels, or the comparison proves
+/// nothing).
+fn assert_isas_agree(p: SgmParams, l: &Image<u8>, r: &Image<u8>, what: &str) -> Image<f32> {
+    let run = |isa| {
+        SgmMatcher::new(p)
+            .unwrap()
+            .with_isa(isa)
+            .unwrap()
+            .compute_alloc(&l.view(), &r.view())
+            .unwrap()
+    };
+    let want = run(Isa::Scalar);
+    assert!(
+        want.rows().flatten().any(|v| v.is_finite()),
+        "{what}: no output"
+    );
+    for isa in Isa::available() {
+        assert_eq!(bits(&run(isa)), bits(&want), "{what} {isa:?}");
+    }
+    want
+}
+
 #[test]
 fn isa_levels_and_thread_counts_agree() {
     // Taller than one band so band boundaries and warm-up are exercised.
@@ -48,21 +71,7 @@ fn isa_levels_and_thread_counts_agree() {
             adaptive_p2: true,
             ..Default::default()
         };
-        let want = SgmMatcher::new(p)
-            .unwrap()
-            .with_isa(Isa::Scalar)
-            .unwrap()
-            .compute_alloc(&l.view(), &r.view())
-            .unwrap();
-        for isa in Isa::available() {
-            let got = SgmMatcher::new(p)
-                .unwrap()
-                .with_isa(isa)
-                .unwrap()
-                .compute_alloc(&l.view(), &r.view())
-                .unwrap();
-            assert_eq!(bits(&got), bits(&want), "{isa:?}");
-        }
+        let want = assert_isas_agree(p, &l, &r, &format!("{paths:?}"));
         let mut outs = Vec::new();
         for threads in [1, 2] {
             let pool = rayon::ThreadPoolBuilder::new()
@@ -76,7 +85,8 @@ fn isa_levels_and_thread_counts_agree() {
                     .unwrap()
             }));
         }
-        assert_eq!(bits(&outs[0]), bits(&outs[1]));
+        assert_eq!(bits(&outs[0]), bits(&want), "{paths:?}: 1 thread");
+        assert_eq!(bits(&outs[1]), bits(&want), "{paths:?}: 2 threads");
     }
 }
 
@@ -122,4 +132,50 @@ fn bad_parameters_are_named() {
         m.compute_alloc(&l.view(), &r.view()),
         Err(StereoError::RangeWiderThanImage { .. })
     ));
+}
+
+/// The fused AVX2 path passes (down/up directions with the horizontal ones, sums written then
+/// added) against the scalar reference in every path mode, for disparity counts 16..=128 (and
+/// 144, which takes the reference kernels at every ISA), odd widths, adaptive P2 on and off,
+/// BT and census costs, and for 1 and 2 threads (taller than one band: warm-up rows and band
+/// seams).
+#[test]
+fn fused_passes_match_reference_in_every_mode() {
+    let cases = [
+        (16u32, SgmPaths::Three, 0i32, false, CostKind::Census),
+        (32, SgmPaths::Five, -4, true, CostKind::Census),
+        (48, SgmPaths::Four, 0, false, CostKind::Bt),
+        (64, SgmPaths::Eight, 3, true, CostKind::Census),
+        (80, SgmPaths::Three, 0, true, CostKind::Census),
+        (128, SgmPaths::Five, 0, false, CostKind::Census),
+        (144, SgmPaths::Five, 0, false, CostKind::Census),
+    ];
+    for (case, &(nd, paths, min_disparity, adaptive_p2, cost)) in cases.iter().enumerate() {
+        let w = nd as usize + 61 + 2 * case;
+        let h = if case % 2 == 0 { 170 } else { 45 };
+        let (l, r, _) = slanted_pair(w, h, f64::from(nd) / 3.0, 0.05, 40 + case as u64);
+        let p = SgmParams {
+            num_disparities: nd,
+            min_disparity,
+            paths,
+            adaptive_p2,
+            cost,
+            uniqueness_ratio: [10, 0][case % 2],
+            lr_max_diff: [Some(1), None][case % 2],
+            ..Default::default()
+        };
+        let what = format!("case {case}: nd {nd} {paths:?} {cost:?} {w}x{h}");
+        let want = assert_isas_agree(p, &l, &r, &what);
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        let two = pool.install(|| {
+            SgmMatcher::new(p)
+                .unwrap()
+                .compute_alloc(&l.view(), &r.view())
+                .unwrap()
+        });
+        assert_eq!(bits(&two), bits(&want), "{what}: 2 threads");
+    }
 }
