@@ -117,11 +117,7 @@ impl HandArgs {
         if self.no_fill_in && self.hands != HandsMode::Fused {
             bail!(
                 "--no-fill-in applies to --hands fused only (got --hands {})",
-                match self.hands {
-                    HandsMode::Depth => "depth",
-                    HandsMode::Landmarks => "landmarks",
-                    HandsMode::Fused => "fused",
-                }
+                self.source().name()
             );
         }
         Ok(LandmarkParams {

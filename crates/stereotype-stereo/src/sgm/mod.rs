@@ -486,8 +486,9 @@ impl Ctx<'_> {
             sc.prev_min[i].resize(w, 0);
             sc.cur_min[i].resize(w, 0);
         }
+        // Sizes only: the down pass writes every output row's sums before anything reads
+        // them (`path_row` with `write`), so the old contents need no clearing.
         if two_pass {
-            sc.vol.clear();
             sc.vol.resize((y1 - y0) * w * nd, 0);
         } else {
             sc.srow.resize(w * nd, 0);
@@ -603,22 +604,8 @@ impl Ctx<'_> {
                 // buffers have the sizes the kernels assert (set in `band`).
                 unsafe {
                     simd::down_row(
-                        n,
-                        dirs.len(),
-                        horiz,
-                        cost,
-                        prev,
-                        prev_min,
-                        cur,
-                        cur_min,
-                        dirs,
-                        p1,
-                        p2,
-                        pf,
-                        zero,
-                        first,
-                        s,
-                        mode,
+                        n, horiz, cost, prev, prev_min, cur, cur_min, dirs, p1, p2, pf, zero,
+                        first, s, mode,
                     );
                     if horiz {
                         simd::horizontal_bwd(n, cost, s, p1, pb);

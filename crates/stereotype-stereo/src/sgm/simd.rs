@@ -420,15 +420,14 @@ pub(crate) unsafe fn horizontal_bwd_avx2<const N: usize>(
     }
 }
 
-/// [`down_row_avx2`] for `n = nd / 16` in `1..=8` and `d` (1 or 3) paths.
+/// [`down_row_avx2`] for `n = nd / 16` in `1..=8` and the 1 or 3 paths of `dx`.
 ///
 /// # Safety
-/// As [`down_row_avx2`]; `n` in `1..=8` and `d` in `{1, 3}` (else it panics).
+/// As [`down_row_avx2`]; `n` in `1..=8` and `dx.len()` in `{1, 3}` (else it panics).
 #[target_feature(enable = "avx2")]
 #[allow(clippy::too_many_arguments)]
 pub(crate) unsafe fn down_row(
     n: usize,
-    d: usize,
     horiz: bool,
     cost: &[u8],
     prev: &[Vec<u16>; 3],
@@ -446,14 +445,14 @@ pub(crate) unsafe fn down_row(
 ) {
     macro_rules! go {
         ($($n:literal)*) => {
-            match (n, d, horiz) {
+            match (n, dx.len(), horiz) {
                 $(
                     ($n, 1, false) => down_row_avx2::<$n, 1, false>(cost, prev, prev_min, cur, cur_min, dx, p1, p2, p2f, zero, first, s, mode),
                     ($n, 1, true) => down_row_avx2::<$n, 1, true>(cost, prev, prev_min, cur, cur_min, dx, p1, p2, p2f, zero, first, s, mode),
                     ($n, 3, false) => down_row_avx2::<$n, 3, false>(cost, prev, prev_min, cur, cur_min, dx, p1, p2, p2f, zero, first, s, mode),
                     ($n, 3, true) => down_row_avx2::<$n, 3, true>(cost, prev, prev_min, cur, cur_min, dx, p1, p2, p2f, zero, first, s, mode),
                 )*
-                _ => unreachable!("fused SGM rows: nd / 16 = {n} paths {d}"),
+                _ => unreachable!("fused SGM rows: nd / 16 = {n} paths {}", dx.len()),
             }
         };
     }
