@@ -22,6 +22,11 @@
 //! tip can dip for a frame. Hence the three guards: a press needs a *stroke* (it came down from
 //! at least `min_stroke_mm` higher within `stroke_window_ms`), it must *hold* for `confirm_ms`,
 //! and it must go below the finger's own *rest level* when that level is below the key tops.
+//!
+//! A finger can also press without ever reading below the key tops: when it presses steeply,
+//! the silhouette's top is a knuckle that stays a few millimetres up. [`Landing`] catches
+//! those by the shape of the stroke — a long descent that ends in a dwell, low and still.
+//! And a key that is down cannot go down again under another finger's name.
 
 use stereotype_core::{ImageView, Rgb8};
 use stereotype_layout::{Finger, Layout};
@@ -76,8 +81,49 @@ pub struct PressParams {
     /// one before it (ms; default 20): two samples at 60 fps, one at 30. A key stays down for
     /// 100 ms or more; a misread tip dips for one frame.
     pub confirm_ms: f64,
+    /// Presses seen as a stroke that lands and stays (see [`Landing`]); `None` turns the rule
+    /// off.
+    pub landing: Option<Landing>,
     /// Contact point → key.
     pub lookup: KeyLookup,
+}
+
+/// A second way a press shows: a finger that comes down a long way and then holds still,
+/// low, is pressing, even when its height never reads below the key tops.
+///
+/// The point the pair triangulates is the top of the finger's silhouette. A finger that
+/// presses steeply shows a knuckle there, a few millimetres above its pad, and how far above
+/// depends on the finger's pose (which row it reaches for), so the learned per-finger floor
+/// (`adapt`) can still leave a press reading +1…+3 mm. Such a press still has the shape of
+/// one: a descent of a hover's height plus the travel, then a dwell for the time the key is
+/// held. A hovering finger never descends that far to sit still low; a resting finger
+/// already sits low and must, by this rule too, go below where it rests. Thumbs are left
+/// out: the top of a thumb's silhouette is its side, which moves with the hand.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Landing {
+    /// Descent within [`PressParams::stroke_window_ms`] (mm; default 8: hover heights are
+    /// 8 mm or more, the travel adds 4, and the hand's own sway is a few mm).
+    pub stroke_mm: f64,
+    /// Time the finger must then hold still (ms, counting each sample for the interval since
+    /// the one before it; default 30: three samples at 60 fps, two at 30). A key stays down
+    /// for 60 ms or more.
+    pub still_ms: f64,
+    /// Largest spread of the heights while still (mm; default 2.5, the jitter of a knuckle
+    /// top in noise).
+    pub spread_mm: f64,
+    /// Highest the finger may read while still (mm above the key tops; default 3).
+    pub max_height_mm: f64,
+}
+
+impl Default for Landing {
+    fn default() -> Self {
+        Self {
+            stroke_mm: 8.0,
+            still_ms: 30.0,
+            spread_mm: 2.5,
+            max_height_mm: 3.0,
+        }
+    }
 }
 
 impl Default for PressParams {
@@ -93,6 +139,7 @@ impl Default for PressParams {
             stroke_window_ms: 400.0,
             rest_relative: true,
             confirm_ms: 20.0,
+            landing: Some(Landing::default()),
             lookup: KeyLookup::default(),
         }
     }
@@ -181,6 +228,20 @@ impl PressParams {
                 "0 < value ≤ 5000 ms",
             );
         }
+        if let Some(l) = self.landing {
+            if !(l.stroke_mm.is_finite() && l.stroke_mm > 0.0) {
+                return bad("landing stroke_mm", l.stroke_mm, "a finite value > 0 mm");
+            }
+            if !(l.still_ms > 0.0 && l.still_ms <= 500.0) {
+                return bad("landing still_ms", l.still_ms, "0 < value ≤ 500 ms");
+            }
+            if !(l.spread_mm > 0.0 && l.spread_mm < 20.0) {
+                return bad("landing spread_mm", l.spread_mm, "0 < value < 20 mm");
+            }
+            if !(l.max_height_mm.is_finite() && l.max_height_mm.abs() < 20.0) {
+                return bad("landing max_height_mm", l.max_height_mm, "|value| < 20 mm");
+            }
+        }
         if !(self.lookup.max_distance_mm >= 0.0 && self.lookup.max_distance_mm.is_finite()) {
             return bad(
                 "max_distance_mm",
@@ -252,6 +313,9 @@ struct Held {
     code_index: usize,
     pos_mm: [f64; 2],
     confidence: f64,
+    /// Released when the height rises above this (mm), for a press by [`Landing`]; `None`:
+    /// the keyboard's release level.
+    release_above: Option<f64>,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -266,6 +330,12 @@ struct FingerState {
     below_ms: f64,
     /// Where the finger last sat still (mm; see [`FingerState::update_rest`]).
     rest_h: Option<f64>,
+    /// The current run of samples within [`Landing::spread_mm`]: lowest, highest, and the
+    /// time it covers (ms).
+    still: (f64, f64, f64),
+    /// Whether a landing may fire: cleared by any press, set again once the finger rises
+    /// above [`Landing::max_height_mm`] + [`Landing::spread_mm`] (one stroke, one press).
+    landing_armed: bool,
 }
 
 /// Samples a finger must sit still for its rest level to be taken (0.33 s at 60 fps).
@@ -297,6 +367,16 @@ impl FingerState {
             last.sort_by(f64::total_cmp);
             self.rest_h = Some(last[REST_SAMPLES / 2]);
         }
+    }
+    /// Extends the run of still samples with `h` (the newest sample) or starts a new one.
+    fn update_still(&mut self, h: f64, spread_mm: f64) {
+        let (lo, hi, ms) = self.still;
+        let (nlo, nhi) = (lo.min(h), hi.max(h));
+        self.still = if self.len > 1 && ms >= 0.0 && nhi - nlo <= spread_mm {
+            (nlo, nhi, ms + self.interval_ms())
+        } else {
+            (h, h, 0.0)
+        };
     }
     fn push(&mut self, t: f64, h: f64) {
         if self.len == HISTORY {
@@ -481,8 +561,18 @@ impl PressDetector {
     ) {
         let p = self.params;
         let st = &mut self.fingers[i];
+        if st.missing > 0 {
+            // A gap breaks a dwell: the finger was not seen holding still.
+            st.still = (f64::NAN, f64::NAN, -1.0);
+        }
         st.missing = 0;
         st.push(t_ms, s.height_mm);
+        if let Some(l) = p.landing {
+            st.update_still(s.height_mm, l.spread_mm);
+            if s.height_mm > l.max_height_mm + l.spread_mm {
+                st.landing_armed = true;
+            }
+        }
         if st.held.is_none() {
             st.update_rest();
         }
@@ -493,11 +583,15 @@ impl PressDetector {
             st.contact_pos = None;
         }
         if let Some(held) = st.held {
-            let released = match p.keyboard {
-                KeyboardKind::Mechanical {
-                    release_depth_mm, ..
-                } => h > -release_depth_mm,
-                KeyboardKind::Printed { release_mm, .. } => h > release_mm,
+            let released = match (held.release_above, p.keyboard) {
+                (Some(above), _) => h > above,
+                (
+                    None,
+                    KeyboardKind::Mechanical {
+                        release_depth_mm, ..
+                    },
+                ) => h > -release_depth_mm,
+                (None, KeyboardKind::Printed { release_mm, .. }) => h > release_mm,
             };
             if released {
                 st.held = None;
@@ -514,6 +608,24 @@ impl PressDetector {
             }
             return;
         }
+        // How far below its rest a press must go (mechanical keys, a finger resting low).
+        let press_depth = match p.keyboard {
+            KeyboardKind::Mechanical { press_depth_mm, .. } => press_depth_mm,
+            KeyboardKind::Printed { .. } => 0.0,
+        };
+        let rest_level = st
+            .rest_h
+            .filter(|_| p.rest_relative)
+            .map(|r| r - press_depth);
+        let landed = p.landing.filter(|l| {
+            let (_, hi, ms) = st.still;
+            s.finger.digit != 1
+                && st.landing_armed
+                && ms >= l.still_ms
+                && hi <= l.max_height_mm
+                && rest_level.is_none_or(|r| hi < r)
+                && st.stroke(p.stroke_window_ms) >= l.stroke_mm
+        });
         let (fires, confidence, speed) = match p.keyboard {
             KeyboardKind::Mechanical { press_depth_mm, .. } => {
                 // Below the key tops, and below where this finger rests when it rests low.
@@ -539,14 +651,20 @@ impl PressDetector {
                 (h < contact_mm && v >= min_tap_speed_mm_s, conf, v)
             }
         };
-        if !fires {
+        if fires {
+            st.below_ms += st.interval_ms();
+        } else {
             st.below_ms = 0.0;
-            return;
         }
-        st.below_ms += st.interval_ms();
-        if st.below_ms < p.confirm_ms || st.stroke(p.stroke_window_ms) < p.min_stroke_mm {
-            return;
-        }
+        let confirmed = fires
+            && st.below_ms >= p.confirm_ms
+            && st.stroke(p.stroke_window_ms) >= p.min_stroke_mm;
+        // A landing is confirmed by its dwell; a press below the keys by `confirm_ms`.
+        let (release_above, confidence) = match landed {
+            Some(l) if !confirmed => (Some(st.still.1.max(st.still.0 + l.spread_mm)), 0.5),
+            _ if confirmed => (None, confidence),
+            _ => return,
+        };
         let pos = st.contact_pos.unwrap_or(s.pos_mm);
         let Some(key) = p.lookup.key(layout, s.finger, pos) else {
             return;
@@ -554,6 +672,15 @@ impl PressDetector {
         let Some(code_index) = layout.keys().iter().position(|k| std::ptr::eq(k, key)) else {
             return;
         };
+        // A key that is down cannot go down again: another finger holding it means this one
+        // is that finger's tip under another name (the tracker swapped them for a frame).
+        if self
+            .fingers
+            .iter()
+            .any(|f| f.held.is_some_and(|h| h.code_index == code_index))
+        {
+            return;
+        }
         let cand = Candidate {
             finger: s.finger,
             frame,
@@ -572,10 +699,12 @@ impl PressDetector {
             code_index,
             pos_mm: pos,
             confidence,
+            release_above,
         };
         let st = &mut self.fingers[i];
         st.held = Some(held);
         st.below_ms = 0.0;
+        st.landing_armed = false;
         out.push(event(
             layout,
             EventKind::Press,
@@ -697,6 +826,127 @@ mod tests {
             ev.iter().filter(|e| e.kind == EventKind::Press).count(),
             1,
             "{ev:?}"
+        );
+    }
+
+    /// The quickstart `k` of 2026-12-18 (heights as the recogniser read them, 60 fps): a
+    /// 15 mm descent to a dwell at −0.4 … −2.0 … +1.4 mm, one sample below −1 mm — not a press
+    /// by depth alone (two samples needed), one press as a landing, released on the way up.
+    #[test]
+    fn a_stroke_that_lands_and_stays_is_a_press() {
+        let k = [
+            13.2, 13.2, 11.1, 7.7, 3.4, 2.3, -0.4, -0.2, -2.0, 0.9, 1.4, 3.9, 5.4, 7.3, 12.3,
+        ];
+        let no_landing = PressParams {
+            landing: None,
+            ..PressParams::default()
+        };
+        assert!(run(no_landing, &k, "KeyK").is_empty());
+        let ev = run(PressParams::default(), &k, "KeyK");
+        assert_eq!(ev.len(), 2, "{ev:?}");
+        // Still from frame 6 (−0.4) on: 30 ms = two intervals, at frame 8.
+        assert_eq!(
+            (ev[0].kind, ev[0].frame, ev[0].code.as_str()),
+            (EventKind::Press, 8, "KeyK")
+        );
+        // Released above the dwell's lowest + 2.5 mm: +0.5 mm, at frame 9 (+0.9).
+        assert_eq!((ev[1].kind, ev[1].frame), (EventKind::Release, 9));
+        // A knuckle-top press that reads +2 mm throughout its dwell: one press.
+        let mut high = vec![14.0, 12.0, 9.0, 5.0];
+        high.extend(std::iter::repeat_n(2.0, 8));
+        high.extend([6.0, 12.0]);
+        let ev = run(PressParams::default(), &high, "KeyK");
+        assert_eq!(
+            ev.iter().filter(|e| e.kind == EventKind::Press).count(),
+            1,
+            "{ev:?}"
+        );
+    }
+
+    /// What a landing is not: a descent of less than 8 mm, a dwell above +3 mm, a dwell that
+    /// does not hold still, a thumb, and a finger that rests on the keys and lands back there.
+    #[test]
+    fn landings_that_are_not_presses() {
+        let dwell = |from: f64, to: f64, jitter: f64| {
+            let mut hs: Vec<f64> = (0..30).map(|_| from).collect();
+            hs.extend((1..=4).map(|i| from + (to - from) * f64::from(i) / 4.0));
+            hs.extend((0..10).map(|i| to + jitter * if i % 2 == 0 { 1.0 } else { -1.0 }));
+            hs.extend((0..10).map(|_| from));
+            hs
+        };
+        let p = PressParams::default();
+        assert_eq!(run(p, &dwell(12.0, 1.0, 0.3), "KeyK").len(), 2);
+        assert!(
+            run(p, &dwell(8.0, 1.0, 0.3), "KeyK").is_empty(),
+            "7 mm stroke"
+        );
+        assert!(
+            run(p, &dwell(14.0, 4.0, 0.3), "KeyK").is_empty(),
+            "dwell at +4"
+        );
+        assert!(
+            run(p, &dwell(12.0, 1.0, 1.5), "KeyK").is_empty(),
+            "3 mm jitter"
+        );
+        // A thumb on Space.
+        let layout = Layout::builtin("ansi-104").unwrap();
+        let (u, v) = layout.key("Space").unwrap().center();
+        let mut det = PressDetector::new(p).unwrap();
+        let mut out = Vec::new();
+        for (i, &h) in dwell(12.0, 1.0, 0.3).iter().enumerate() {
+            let s = TipSample {
+                finger: Finger::new(Hand::Right, 1),
+                pos_mm: [u, v],
+                height_mm: h,
+                left_px: [f64::NAN; 2],
+                valid: true,
+            };
+            det.update(i, i as f64 * 1000.0 / 60.0, &[s], &layout, &mut out);
+        }
+        assert!(out.is_empty(), "thumb: {out:?}");
+        // Resting at +0.5 mm, a 10 mm lift, back to +0.5: the rest level is where it lands.
+        let mut rest: Vec<f64> = (0..30)
+            .map(|i| 0.5 + 0.2 * (f64::from(i) * 1.3).sin())
+            .collect();
+        rest.extend([3.0, 7.0, 10.5, 10.5, 7.0, 3.0]);
+        rest.extend(std::iter::repeat_n(0.5, 20));
+        assert!(run(p, &rest, "KeyK").is_empty(), "back to rest");
+    }
+
+    /// dim-light, 2026-12-18: the left middle finger presses `e` and holds it; for three
+    /// frames the tracker names its tip the ring finger's (the middle finger unobserved, its
+    /// key still held). One press, not two.
+    #[test]
+    fn a_held_key_is_not_pressed_again_by_another_finger() {
+        let layout = Layout::builtin("ansi-104").unwrap();
+        let (u, v) = layout.key("KeyE").unwrap().center();
+        let (middle, ring) = (Finger::new(Hand::Left, 3), Finger::new(Hand::Left, 4));
+        let sample = |finger, h| TipSample {
+            finger,
+            pos_mm: [u, v],
+            height_mm: h,
+            left_px: [f64::NAN; 2],
+            valid: true,
+        };
+        let mut det = PressDetector::new(PressParams::default()).unwrap();
+        let mut out = Vec::new();
+        let frames: Vec<Vec<TipSample>> = [13.0, 13.0, 8.0, 5.0, -0.2, -4.1, -5.9, -6.0]
+            .iter()
+            .map(|&h| vec![sample(middle, h), sample(ring, 13.0)])
+            .chain([-7.1, -7.6, -8.3].iter().map(|&h| vec![sample(ring, h)]))
+            .chain(std::iter::once(vec![
+                sample(middle, 14.5),
+                sample(ring, 13.0),
+            ]))
+            .collect();
+        for (i, f) in frames.iter().enumerate() {
+            det.update(i, i as f64 * 1000.0 / 60.0, f, &layout, &mut out);
+        }
+        let presses: Vec<_> = out.iter().filter(|e| e.kind == EventKind::Press).collect();
+        assert_eq!(presses.len(), 1, "{out:?}");
+        assert_eq!(
+            (presses[0].finger.as_str(), presses[0].code.as_str()),
+            ("L3", "KeyE")
         );
     }
 
