@@ -128,3 +128,61 @@ fn learned_hands_without_models_fall_back_to_depth_with_a_warning() {
         "a bad --hands value is a usage error"
     );
 }
+
+/// `--trace DIR`: one row per frame and finger, the truth's columns copied exactly from
+/// truth.json, the recogniser's height wherever it saw the finger; a second run does not
+/// overwrite the trace.
+#[test]
+fn trace_writes_ours_beside_the_truth_and_keeps_an_existing_file() {
+    let d = tempfile::tempdir().unwrap();
+    let run = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_stereotype"))
+            .args(args)
+            .current_dir(d.path())
+            .output()
+            .unwrap()
+    };
+    let o = run(&[
+        "simulate",
+        "--scenario",
+        "quickstart",
+        "--seconds",
+        "0.1",
+        "--out",
+        "rec",
+        "--true-rig",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = run(&["eval", "typing", "rec", "--trace", "tr"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let path = d.path().join("tr/rec.trace.csv");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let truth: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.path().join("rec/truth.json")).unwrap())
+            .unwrap();
+    let frames = truth["frames"].as_array().unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(lines[0].starts_with("frame,t_ms,finger,height_mm,"));
+    assert_eq!(lines.len(), 1 + 10 * frames.len());
+    let mut seen = 0;
+    for (row, line) in lines[1..].iter().enumerate() {
+        let c: Vec<&str> = line.split(',').collect();
+        assert_eq!(c.len(), 12, "{line}");
+        let tip = &frames[row / 10]["fingertips"][row % 10];
+        assert_eq!(c[0], (row / 10).to_string());
+        assert_eq!(c[2], tip["finger"].as_str().unwrap());
+        let h: f64 = c[6].parse().unwrap();
+        assert!(
+            (h - tip["height_mm"].as_f64().unwrap()).abs() <= 0.005,
+            "{line}"
+        );
+        assert_eq!(c[7], tip["visible_left"].to_string());
+        assert_eq!(c[10], tip["key"].as_str().unwrap_or(""));
+        seen += usize::from(c[3].parse::<f64>().is_ok());
+    }
+    assert!(seen > 0, "the recogniser saw no finger in any frame");
+    let o = run(&["eval", "typing", "rec", "--trace", "tr"]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not overwritten"));
+    assert_eq!(std::fs::read_to_string(&path).unwrap(), text);
+}

@@ -313,8 +313,9 @@ struct Held {
     code_index: usize,
     pos_mm: [f64; 2],
     confidence: f64,
-    /// Released when the height rises above this (mm), for a press by [`Landing`]; `None`:
-    /// the keyboard's release level.
+    /// Released when the height rises above this (mm: the dwell's highest reading +
+    /// [`Landing::spread_mm`]) for a press by [`Landing`]; `None`: the keyboard's release
+    /// level.
     release_above: Option<f64>,
 }
 
@@ -661,7 +662,7 @@ impl PressDetector {
             && st.stroke(p.stroke_window_ms) >= p.min_stroke_mm;
         // A landing is confirmed by its dwell; a press below the keys by `confirm_ms`.
         let (release_above, confidence) = match landed {
-            Some(l) if !confirmed => (Some(st.still.1.max(st.still.0 + l.spread_mm)), 0.5),
+            Some(l) if !confirmed => (Some(st.still.1 + l.spread_mm), 0.5),
             _ if confirmed => (None, confidence),
             _ => return,
         };
@@ -849,8 +850,8 @@ mod tests {
             (ev[0].kind, ev[0].frame, ev[0].code.as_str()),
             (EventKind::Press, 8, "KeyK")
         );
-        // Released above the dwell's lowest + 2.5 mm: +0.5 mm, at frame 9 (+0.9).
-        assert_eq!((ev[1].kind, ev[1].frame), (EventKind::Release, 9));
+        // Released above the dwell's highest + 2.5 mm: +2.3 mm, at frame 11 (+3.9).
+        assert_eq!((ev[1].kind, ev[1].frame), (EventKind::Release, 11));
         // A knuckle-top press that reads +2 mm throughout its dwell: one press.
         let mut high = vec![14.0, 12.0, 9.0, 5.0];
         high.extend(std::iter::repeat_n(2.0, 8));

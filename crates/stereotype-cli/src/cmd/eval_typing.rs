@@ -1,6 +1,7 @@
 //! `stereotype eval typing`: runs the recogniser on recordings (or reads its key events) and
 //! scores them against their ground truth.
 
+use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::{Context, bail};
@@ -24,6 +25,7 @@ use crate::cmd::type_cmd::{RunOptions, resolve_rig_layout, run_recognizer};
 ///   stereotype eval typing rec1/ rec2/ --json scores.json
 ///   stereotype eval typing rec/ --events rec-events.jsonl
 ///   stereotype eval typing rec/ --hands fused
+///   stereotype eval typing rec/ --trace traces/   # per frame and finger, ours vs the truth
 #[derive(Debug, clap::Args)]
 #[command(verbatim_doc_comment)]
 pub struct Args {
@@ -47,6 +49,125 @@ pub struct Args {
     /// when enabled, its press verifier.
     #[arg(long, value_name = "DIR", conflicts_with = "events")]
     profile: Option<PathBuf>,
+    /// Write DIR/NAME.trace.csv (NAME: the recording folder's name): per frame and finger the
+    /// height and position the press detector saw next to the truth's (height, visibility in
+    /// each view, contact, key) and the events of that finger, to see why a press was missed
+    /// or typed. Existing trace files are not overwritten.
+    #[arg(long, value_name = "DIR", conflicts_with = "events")]
+    trace: Option<PathBuf>,
+}
+
+/// The per-frame trace of one recording (`--trace`): the recogniser's samples beside the
+/// truth's fingertips. The truth is read here, by the scorer, never by the recogniser.
+struct Trace {
+    out: std::io::BufWriter<std::fs::File>,
+    path: PathBuf,
+    truth_frames: Vec<serde_json::Value>,
+}
+
+impl Trace {
+    fn create(
+        dir: &std::path::Path,
+        name: &str,
+        truth_path: &std::path::Path,
+    ) -> anyhow::Result<Self> {
+        // The truth first: a file that cannot be read leaves no empty trace behind.
+        let text = std::fs::read_to_string(truth_path)
+            .with_context(|| format!("reading {}", truth_path.display()))?;
+        let doc: serde_json::Value = serde_json::from_str(&text)
+            .with_context(|| format!("parsing {}", truth_path.display()))?;
+        let truth_frames = doc["frames"].as_array().cloned().unwrap_or_default();
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        let path = dir.join(format!("{name}.trace.csv"));
+        let file = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&path)
+            .with_context(|| {
+                format!(
+                    "creating {} (an existing trace is not overwritten: remove it or pick \
+                     another --trace folder)",
+                    path.display()
+                )
+            })?;
+        let mut out = std::io::BufWriter::new(file);
+        writeln!(
+            out,
+            "frame,t_ms,finger,height_mm,u_mm,v_mm,true_height_mm,true_visible_left,\
+             true_visible_right,true_contact,true_key,events"
+        )?;
+        Ok(Self {
+            out,
+            path,
+            truth_frames,
+        })
+    }
+
+    fn frame(
+        &mut self,
+        rec: &stereotype_typing::recognizer::Recognizer,
+        frame: &stereotype_typing::source::StereoFrame,
+        events: &[KeyEvent],
+    ) -> anyhow::Result<()> {
+        let is_this = |f: &&serde_json::Value| {
+            f["index"].as_u64().and_then(|i| usize::try_from(i).ok()) == Some(frame.index)
+        };
+        // Frames are stored in order, one per index; search only when that does not hold.
+        let truth = self
+            .truth_frames
+            .get(frame.index)
+            .filter(is_this)
+            .or_else(|| self.truth_frames.iter().find(is_this));
+        for s in &rec.report().samples {
+            let name = s.finger.to_string();
+            let t = truth
+                .and_then(|f| f["fingertips"].as_array())
+                .and_then(|tips| tips.iter().find(|t| t["finger"] == name.as_str()));
+            let num = |v: f64| {
+                if v.is_finite() {
+                    format!("{v:.2}")
+                } else {
+                    String::new()
+                }
+            };
+            let field = |k: &str| match t.map(|t| &t[k]) {
+                Some(serde_json::Value::String(v)) => v.clone(),
+                Some(serde_json::Value::Number(v)) => v.as_f64().map(num).unwrap_or_default(),
+                Some(serde_json::Value::Bool(v)) => v.to_string(),
+                _ => String::new(),
+            };
+            let ev: Vec<String> = events
+                .iter()
+                .filter(|e| e.finger == name)
+                .map(|e| format!("{:?} {}", e.kind, e.code).to_lowercase())
+                .collect();
+            let (h, u, v) = if s.valid {
+                (num(s.height_mm), num(s.pos_mm[0]), num(s.pos_mm[1]))
+            } else {
+                Default::default()
+            };
+            writeln!(
+                self.out,
+                "{},{:.1},{name},{h},{u},{v},{},{},{},{},{},{}",
+                frame.index,
+                frame.t_ms(),
+                field("height_mm"),
+                field("visible_left"),
+                field("visible_right"),
+                field("contact"),
+                field("key"),
+                ev.join(";"),
+            )?;
+        }
+        Ok(())
+    }
+
+    fn finish(mut self) -> anyhow::Result<PathBuf> {
+        self.out
+            .flush()
+            .with_context(|| format!("writing {}", self.path.display()))?;
+        Ok(self.path)
+    }
 }
 
 fn read_events(path: &std::path::Path) -> anyhow::Result<Vec<KeyEvent>> {
@@ -158,6 +279,19 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                     Some((d, thr)) => Some(crate::cmd::type_cmd::load_verifier(d, *thr)?),
                     None => a.model.load()?,
                 };
+                let mut trace = match &a.trace {
+                    Some(t) => Some(Trace::create(t, &name, &dir.join("truth.json"))?),
+                    None => None,
+                };
+                let mut hook = |rec: &stereotype_typing::recognizer::Recognizer,
+                                f: &stereotype_typing::source::StereoFrame,
+                                new: &[KeyEvent]|
+                 -> anyhow::Result<()> {
+                    match trace.as_mut() {
+                        Some(t) => t.frame(rec, f, new),
+                        None => Ok(()),
+                    }
+                };
                 let run = run_recognizer(
                     &mut source,
                     RunOptions {
@@ -178,10 +312,14 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                         live: false,
                         verifier,
                         max_frames: None,
-                        on_frame: None,
+                        on_frame: Some(&mut hook),
                         hand_models: a.hands.models_dir(),
                     },
                 );
+                if let Some(t) = trace {
+                    let path = t.finish()?;
+                    eprintln!("{name}: trace in {}", path.display());
+                }
                 match run {
                     Ok(o) => {
                         let fps = o.frames as f64 / o.recognizer_s.max(1e-9);
