@@ -2,7 +2,36 @@
 //! simulator's format, layout.json from the built-in layout): every number below is worked out
 //! by hand from the events written here.
 
-use std::process::Command;
+use std::process::{Command, Output};
+
+/// Runs `stereotype ARGS` in `dir` with `envs` set.
+fn stereotype(dir: &std::path::Path, args: &[&str], envs: &[(&str, &std::path::Path)]) -> Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_stereotype"));
+    c.args(args).current_dir(dir);
+    for (k, v) in envs {
+        c.env(k, v);
+    }
+    c.output().unwrap()
+}
+
+/// Renders `seconds` of quickstart into `dir/rec` (with the true rig, no calibration).
+fn render_quickstart(dir: &std::path::Path, seconds: &str, envs: &[(&str, &std::path::Path)]) {
+    let o = stereotype(
+        dir,
+        &[
+            "simulate",
+            "--scenario",
+            "quickstart",
+            "--seconds",
+            seconds,
+            "--out",
+            "rec",
+            "--true-rig",
+        ],
+        envs,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
 
 fn event(kind: &str, t_ms: f64, frame: usize, code: &str) -> String {
     format!(
@@ -91,25 +120,10 @@ fn a_bad_event_line_is_named() {
 #[test]
 fn learned_hands_without_models_fall_back_to_depth_with_a_warning() {
     let d = tempfile::tempdir().unwrap();
-    let run = |args: &[&str]| {
-        Command::new(env!("CARGO_BIN_EXE_stereotype"))
-            .args(args)
-            .current_dir(d.path())
-            .env("STEREOTYPE_MODELS", d.path().join("no-models"))
-            .output()
-            .unwrap()
-    };
-    let o = run(&[
-        "simulate",
-        "--scenario",
-        "quickstart",
-        "--seconds",
-        "0.05",
-        "--out",
-        "rec",
-        "--true-rig",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let models = d.path().join("no-models");
+    let envs = [("STEREOTYPE_MODELS", models.as_path())];
+    let run = |args: &[&str]| stereotype(d.path(), args, &envs);
+    render_quickstart(d.path(), "0.05", &envs);
     for mode in ["landmarks", "fused"] {
         let o = run(&["eval", "typing", "rec", "--hands", mode]);
         let err = String::from_utf8_lossy(&o.stderr);
@@ -135,24 +149,8 @@ fn learned_hands_without_models_fall_back_to_depth_with_a_warning() {
 #[test]
 fn trace_writes_ours_beside_the_truth_and_keeps_an_existing_file() {
     let d = tempfile::tempdir().unwrap();
-    let run = |args: &[&str]| {
-        Command::new(env!("CARGO_BIN_EXE_stereotype"))
-            .args(args)
-            .current_dir(d.path())
-            .output()
-            .unwrap()
-    };
-    let o = run(&[
-        "simulate",
-        "--scenario",
-        "quickstart",
-        "--seconds",
-        "0.1",
-        "--out",
-        "rec",
-        "--true-rig",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let run = |args: &[&str]| stereotype(d.path(), args, &[]);
+    render_quickstart(d.path(), "0.1", &[]);
     let o = run(&["eval", "typing", "rec", "--trace", "tr"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let path = d.path().join("tr/rec.trace.csv");
