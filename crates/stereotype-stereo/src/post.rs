@@ -50,12 +50,22 @@ pub fn lr_check_row(left: &mut [f32], right: &[i32], max_diff: u32) {
         if v.is_nan() {
             continue;
         }
-        let (lo, hi) = (v.floor() as i64, v.ceil() as i64);
+        let (lo, hi) = floor_ceil(*v);
         let x = x as i64;
         if fails(x - lo, lo) && fails(x - hi, hi) {
             *v = f32::NAN;
         }
     }
+}
+
+/// `(v.floor(), v.ceil())` as integers without libm calls, exact for finite `|v| < 2^23`
+/// (disparities are far smaller).
+#[inline]
+fn floor_ceil(v: f32) -> (i64, i64) {
+    let t = v as i64;
+    let lo = if (t as f32) > v { t - 1 } else { t };
+    let hi = if (lo as f32) < v { lo + 1 } else { lo };
+    (lo, hi)
 }
 
 /// Reusable buffers of [`speckle_filter`].
@@ -296,6 +306,11 @@ pub fn speckle_filter(
 /// 3×3 median, NaN ranked below every disparity (as OpenCV's `medianBlur` ranks its invalid
 /// value `(minD − 1)·16`): a pixel is NaN when most of its neighbourhood is. Borders replicate.
 /// `tmp` is a scratch copy (resized as needed).
+///
+/// Each column of three is sorted once and shared by the three pixels that see it; the median
+/// of the nine is then the median of (the largest column minimum, the median of the column
+/// medians, the smallest column maximum), which is exact (tested against sorting) and
+/// vectorises: about 18 comparisons per pixel instead of a 19-exchange network.
 pub fn median3x3(disp: &mut ImageViewMut<'_, f32>, tmp: &mut Vec<f32>) {
     let (w, h) = (disp.width(), disp.height());
     if w == 0 || h == 0 {
@@ -315,53 +330,56 @@ pub fn median3x3(disp: &mut ImageViewMut<'_, f32>, tmp: &mut Vec<f32>) {
         .for_each(|(y0, mut band)| {
             for i in 0..band.height() {
                 let y = y0 + i;
-                let rows = [y.saturating_sub(1), y, (y + 1).min(h - 1)];
-                let out = band.row_mut(i);
-                for (x, o) in out.iter_mut().enumerate() {
-                    let cols = [x.saturating_sub(1), x, (x + 1).min(w - 1)];
-                    let mut v = [0f32; 9];
-                    let mut k = 0;
-                    for &r in &rows {
-                        for &c in &cols {
-                            v[k] = tmp[r * w + c];
-                            k += 1;
-                        }
-                    }
-                    let m = median9(&mut v);
-                    *o = if m == f32::NEG_INFINITY { f32::NAN } else { m };
-                }
+                let rows = [y.saturating_sub(1), y, (y + 1).min(h - 1)].map(|r| &tmp[r * w..][..w]);
+                median_row(rows, band.row_mut(i));
             }
         });
 }
 
-#[inline]
-fn median9(v: &mut [f32; 9]) -> f32 {
-    // Paeth's 19-exchange median-of-9 network (branchless min/max); values are never NaN.
-    let mut s = |a: usize, b: usize| {
-        let (x, y) = (v[a], v[b]);
-        v[a] = x.min(y);
-        v[b] = x.max(y);
+/// Pixels per block of [`median_row`] (its column buffers live on the stack).
+const MEDIAN_BLOCK: usize = 128;
+
+/// `a < b ? a : b` and its maximum twin: `minps` / `maxps` exactly, as no value is NaN here.
+#[inline(always)]
+fn lo(a: f32, b: f32) -> f32 {
+    if a < b { a } else { b }
+}
+#[inline(always)]
+fn hi(a: f32, b: f32) -> f32 {
+    if a < b { b } else { a }
+}
+#[inline(always)]
+fn med3(a: f32, b: f32, c: f32) -> f32 {
+    hi(lo(a, b), lo(hi(a, b), c))
+}
+
+/// One output row of [`median3x3`] from its three source rows (`−∞` for NaN, none NaN), the
+/// columns replicated at both ends.
+fn median_row(rows: [&[f32]; 3], out: &mut [f32]) {
+    let w = out.len();
+    let mut cmin = [0f32; MEDIAN_BLOCK + 2];
+    let mut cmed = [0f32; MEDIAN_BLOCK + 2];
+    let mut cmax = [0f32; MEDIAN_BLOCK + 2];
+    // Column c sorted: (minimum, median, maximum).
+    let col = |c: usize| {
+        let (a, b, e) = (rows[0][c], rows[1][c], rows[2][c]);
+        (lo(lo(a, b), e), med3(a, b, e), hi(hi(a, b), e))
     };
-    s(1, 2);
-    s(4, 5);
-    s(7, 8);
-    s(0, 1);
-    s(3, 4);
-    s(6, 7);
-    s(1, 2);
-    s(4, 5);
-    s(7, 8);
-    s(0, 3);
-    s(5, 8);
-    s(4, 7);
-    s(3, 6);
-    s(1, 4);
-    s(2, 5);
-    s(4, 7);
-    s(4, 2);
-    s(6, 4);
-    s(4, 2);
-    v[4]
+    for xb in (0..w).step_by(MEDIAN_BLOCK) {
+        let xe = (xb + MEDIAN_BLOCK).min(w);
+        let n = xe - xb;
+        // Entry j holds column xb − 1 + j, clamped to the image.
+        for j in 0..n + 2 {
+            (cmin[j], cmed[j], cmax[j]) = col((xb + j).saturating_sub(1).min(w - 1));
+        }
+        for (x, o) in out[xb..xe].iter_mut().enumerate() {
+            let a = hi(hi(cmin[x], cmin[x + 1]), cmin[x + 2]);
+            let b = med3(cmed[x], cmed[x + 1], cmed[x + 2]);
+            let c = lo(lo(cmax[x], cmax[x + 1]), cmax[x + 2]);
+            let m = med3(a, b, c);
+            *o = if m == f32::NEG_INFINITY { f32::NAN } else { m };
+        }
+    }
 }
 
 /// Fills every NaN run of each row with the smaller (farther, background) of the valid
@@ -557,15 +575,62 @@ mod tests {
         assert!(n.get(1, 1).unwrap().is_nan());
     }
 
+    /// [`median3x3`] against sorting each replicated 3×3 neighbourhood, on random images with
+    /// few distinct values (ties everywhere), NaN patches, and sizes around the block length.
     #[test]
-    fn median_network_equals_sorting() {
+    fn median_equals_sorting_the_neighbourhood() {
         use rand::RngExt;
         let mut r = stereotype_testkit::rng(9);
-        for _ in 0..2000 {
-            let mut v: [f32; 9] = std::array::from_fn(|_| r.random_range(0..6) as f32);
-            let mut sorted = v;
-            sorted.sort_by(f32::total_cmp);
-            assert_eq!(median9(&mut v), sorted[4]);
+        let mut t = Vec::new();
+        for (w, h) in [
+            (1usize, 1usize),
+            (2, 3),
+            (7, 1),
+            (1, 6),
+            (127, 4),
+            (128, 3),
+            (129, 5),
+            (300, 9),
+        ] {
+            let img = Image::from_fn(w, h, |_, _| {
+                if r.random_range(0..4) == 0 {
+                    f32::NAN
+                } else {
+                    r.random_range(0..6) as f32
+                }
+            });
+            let mut d = img.clone();
+            median3x3(&mut d.view_mut(), &mut t);
+            for y in 0..h {
+                for x in 0..w {
+                    let mut v: Vec<f32> = Vec::new();
+                    for yy in [y.saturating_sub(1), y, (y + 1).min(h - 1)] {
+                        for xx in [x.saturating_sub(1), x, (x + 1).min(w - 1)] {
+                            let p = *img.get(xx, yy).unwrap();
+                            v.push(if p.is_nan() { f32::NEG_INFINITY } else { p });
+                        }
+                    }
+                    v.sort_by(f32::total_cmp);
+                    let got = *d.get(x, y).unwrap();
+                    if v[4] == f32::NEG_INFINITY {
+                        assert!(got.is_nan(), "{w}x{h} at ({x},{y}): {got}");
+                    } else {
+                        assert_eq!(got, v[4], "{w}x{h} at ({x},{y})");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn floor_ceil_equals_libm() {
+        use rand::RngExt;
+        let mut r = stereotype_testkit::rng(31);
+        let mut vs: Vec<f32> = vec![0.0, -0.0, 0.5, -0.5, 1.0, -1.0, 255.75, -256.25, 1e6];
+        vs.extend((0..5000).map(|_| r.random_range(-512.0f32..512.0)));
+        vs.extend((0..500).map(|_| r.random_range(-512i32..512) as f32));
+        for v in vs {
+            assert_eq!(floor_ceil(v), (v.floor() as i64, v.ceil() as i64), "{v}");
         }
     }
 

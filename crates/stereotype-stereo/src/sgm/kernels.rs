@@ -12,6 +12,10 @@ use crate::cpu::kernels;
 /// Value of the two padding lanes around each pixel's path costs (index 0 and `nd + 1`).
 pub(crate) const SENTINEL: u16 = 0x7000;
 
+/// [`SENTINEL`] of the byte path rows (`super::simd`'s 8-bit kernels): above every path cost
+/// they hold (`≤ 255` by their bound), and `+ P1` saturates at it.
+pub(crate) const SENTINEL8: u8 = u8::MAX;
+
 /// Census bits of one row: bit `b` is set when the `b`-th neighbour of the 9×7 window (row
 /// major, centre skipped) is darker than the centre. `rows` are the 7 rows `y−3..=y+3` of the
 /// image padded by 4 replicated columns on each side; `out.len()` is the image width.
@@ -63,11 +67,12 @@ fn hamming_row_impl(cl: &[u64], crr: &[u64], off: usize, nd: usize, cost: &mut [
         }
     }
 }
-kernels!(hamming_row_impl => hamming_row_scalar, hamming_row_sse41, hamming_row_avx2, hamming_row_auto;
+kernels!(hamming_row_impl => hamming_row_scalar, hamming_row_sse41, hamming_row_avx2_auto, hamming_row_auto;
     (cl: &[u64], crr: &[u64], off: usize, nd: usize, cost: &mut [u8]));
 
-/// [`hamming_row_impl`] at `isa`; with the `avx512` feature, at AVX2 on a CPU with AVX-512
-/// VPOPCNTDQ, the hand-written `VPOPCNTQ` kernel (equal output, see `super::simd`).
+/// [`hamming_row_impl`] at `isa`; at AVX2 the hand-written kernels of `super::simd` (equal
+/// output): with the `avx512` feature on a CPU with AVX-512 VPOPCNTDQ the `VPOPCNTQ` one,
+/// otherwise for `nd` a multiple of 32 the nibble-table one.
 pub(crate) fn hamming_row(
     isa: crate::cpu::Isa,
     cl: &[u64],
@@ -80,6 +85,12 @@ pub(crate) fn hamming_row(
     if isa == crate::cpu::Isa::Avx2 && super::simd::has_vpopcntdq() {
         // SAFETY: `has_vpopcntdq` probed AVX-512F and VPOPCNTDQ.
         unsafe { super::simd::hamming_row_avx512(cl, crr, off, nd, cost) };
+        return;
+    }
+    #[cfg(target_arch = "x86_64")]
+    if isa == crate::cpu::Isa::Avx2 && nd % 32 == 0 {
+        // SAFETY: an `Isa::Avx2` value is only handed out after probing AVX2.
+        unsafe { super::simd::hamming_row_avx2(cl, crr, off, nd, cost) };
         return;
     }
     hamming_row_auto(isa, cl, crr, off, nd, cost);

@@ -25,7 +25,7 @@ use crate::bm::{check_ndisp, check_sizes};
 use crate::cpu::{self, Isa};
 use crate::error::{StereoError, invalid};
 use crate::post::{self, SpeckleScratch};
-use kernels::SENTINEL;
+use kernels::{SENTINEL, SENTINEL8};
 
 /// Which aggregation paths run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -191,6 +191,12 @@ struct Scratch {
     p2: [Vec<u16>; 3],
     p2h: [Vec<u16>; 2],
     zero: Vec<u16>,
+    /// The byte kernels' path rows (see [`Ctx::byte_chunks`]), as `prev` … `zero` above.
+    prev8: [Vec<u8>; 3],
+    cur8: [Vec<u8>; 3],
+    prev_min8: [Vec<u8>; 3],
+    cur_min8: [Vec<u8>; 3],
+    zero8: Vec<u8>,
     hbuf: Vec<u16>,
     srow: Vec<u16>,
     vol: Vec<u16>,
@@ -335,7 +341,7 @@ impl SgmMatcher {
 fn census(isa: Isa, img: &ImageView<'_, u8>, padded: &mut Vec<u8>, out: &mut Vec<u64>) {
     let (w, h) = (img.width(), img.height());
     let pw = w + 8;
-    padded.clear();
+    // Every byte of `padded` and every word of `out` is written below: resized, not cleared.
     padded.resize(pw * (h + 6), 0);
     for py in 0..h + 6 {
         let y = py.saturating_sub(3).min(h - 1);
@@ -345,7 +351,6 @@ fn census(isa: Isa, img: &ImageView<'_, u8>, padded: &mut Vec<u8>, out: &mut Vec
         dst[4..4 + w].copy_from_slice(src);
         dst[4 + w..].fill(src[w - 1]);
     }
-    out.clear();
     out.resize(w * h, 0);
     let padded = &*padded;
     out.par_chunks_mut(w * BAND_ROWS)
@@ -372,11 +377,14 @@ struct Ctx<'a> {
     nd: usize,
 }
 
-fn resize_pad(v: &mut Vec<u16>, pixels: usize, nd: usize) {
+/// `v` sized to `pixels` padded path rows of `nd + 2` lanes (refilled with `sentinel` when the
+/// size changes; the kernels write every inner lane before reading it and never write the
+/// padding).
+fn resize_pad<T: Copy>(v: &mut Vec<T>, pixels: usize, nd: usize, sentinel: T) {
     let nds = nd + 2;
     if v.len() != pixels * nds {
         v.clear();
-        v.resize(pixels * nds, SENTINEL);
+        v.resize(pixels * nds, sentinel);
     }
 }
 
@@ -386,6 +394,21 @@ impl Ctx<'_> {
         #[cfg(target_arch = "x86_64")]
         if self.isa == Isa::Avx2 && self.nd % 16 == 0 && (1..=8).contains(&(self.nd / 16)) {
             return Some(self.nd / 16);
+        }
+        None
+    }
+
+    /// `nd / 32` when the byte kernels run: AVX2, 32..=128 disparities in steps of 32, and
+    /// `p2 + 63 ≤ 255`, so every path cost (`≤ C_max + P2`, costs `≤ 63`) fits a byte and the
+    /// result equals the 16-bit kernels' bit for bit.
+    fn byte_chunks(&self) -> Option<usize> {
+        #[cfg(target_arch = "x86_64")]
+        if self.isa == Isa::Avx2
+            && self.nd % 32 == 0
+            && (1..=4).contains(&(self.nd / 32))
+            && self.p.p2 + 63 <= 255
+        {
+            return Some(self.nd / 32);
         }
         None
     }
@@ -403,7 +426,8 @@ impl Ctx<'_> {
             CostKind::Census => {
                 let pad = self.pad();
                 let cr = &self.cr[y * w..(y + 1) * w];
-                sc.crr.clear();
+                // Only the image part is written: what the padding holds reaches costs of
+                // out-of-image candidates alone, which the loop below overwrites.
                 sc.crr.resize(2 * pad + w + nd, 0);
                 for (xr, &c) in cr.iter().enumerate() {
                     sc.crr[pad + w - 1 - xr] = c;
@@ -432,11 +456,16 @@ impl Ctx<'_> {
         }
         // Candidates whose right pixel is outside the image get the largest cost: `k > x − md`
         // (left border) or `k < x − md − w + 1` (right border, negative `md` only).
+        // Only pixels with such candidates are visited: `k > x − md` needs `x < nd − 1 + md`,
+        // `k < x − md − w + 1` needs `x > w − 1 + md`.
         let worst = 63u8;
-        for x in 0..w {
+        let (wi, ndi) = (w as i64, nd as i64);
+        let left_end = (ndi - 1 + md).clamp(0, wi) as usize;
+        let right_start = (wi + md).clamp(0, wi) as usize;
+        for x in (0..left_end).chain(right_start.max(left_end)..w) {
             let xm = x as i64 - md;
-            let lo = (xm + 1).clamp(0, nd as i64) as usize;
-            let hi = (xm - w as i64 + 1).clamp(0, nd as i64) as usize;
+            let lo = (xm + 1).clamp(0, ndi) as usize;
+            let hi = (xm - wi + 1).clamp(0, ndi) as usize;
             let c = &mut sc.cost[x * nd..(x + 1) * nd];
             c[lo..].fill(worst);
             c[..hi].fill(worst);
@@ -480,11 +509,25 @@ impl Ctx<'_> {
         sc.zero[nd + 1] = SENTINEL;
         sc.hbuf.clear();
         sc.hbuf.resize(2 * nds, SENTINEL);
+        let bytes = self.byte_chunks().is_some();
+        if bytes {
+            sc.zero8.clear();
+            sc.zero8.resize(nds, 0);
+            sc.zero8[0] = SENTINEL8;
+            sc.zero8[nd + 1] = SENTINEL8;
+        }
         for i in 0..3 {
-            resize_pad(&mut sc.prev[i], w, nd);
-            resize_pad(&mut sc.cur[i], w, nd);
-            sc.prev_min[i].resize(w, 0);
-            sc.cur_min[i].resize(w, 0);
+            if bytes {
+                resize_pad(&mut sc.prev8[i], w, nd, SENTINEL8);
+                resize_pad(&mut sc.cur8[i], w, nd, SENTINEL8);
+                sc.prev_min8[i].resize(w, 0);
+                sc.cur_min8[i].resize(w, 0);
+            } else {
+                resize_pad(&mut sc.prev[i], w, nd, SENTINEL);
+                resize_pad(&mut sc.cur[i], w, nd, SENTINEL);
+                sc.prev_min[i].resize(w, 0);
+                sc.cur_min[i].resize(w, 0);
+            }
         }
         // Sizes only: the down pass writes every output row's sums before anything reads
         // them (`path_row` with `write`), so the old contents need no clearing.
@@ -582,6 +625,11 @@ impl Ctx<'_> {
             p2h: [pf, pb],
             zero,
             hbuf,
+            prev8,
+            cur8,
+            prev_min8,
+            cur_min8,
+            zero8,
             ..
         } = sc;
         for (i, &dx) in dirs.iter().enumerate() {
@@ -593,12 +641,34 @@ impl Ctx<'_> {
         }
         let done = 'fused: {
             #[cfg(target_arch = "x86_64")]
-            if let Some(n) = self.fused_chunks() {
-                let mode = match (is_out, write) {
-                    (false, _) => simd::SumMode::None,
-                    (true, true) => simd::SumMode::Write,
-                    (true, false) => simd::SumMode::Add,
+            let mode = match (is_out, write) {
+                (false, _) => simd::SumMode::None,
+                (true, true) => simd::SumMode::Write,
+                (true, false) => simd::SumMode::Add,
+            };
+            #[cfg(target_arch = "x86_64")]
+            if let Some(n) = self.byte_chunks() {
+                let paths = simd::BytePaths {
+                    prev: prev8,
+                    prev_min: prev_min8,
+                    cur: cur8,
+                    cur_min: cur_min8,
+                    zero: zero8,
                 };
+                // SAFETY: `byte_chunks` is `Some` only at `Isa::Avx2` (probed) with
+                // `nd = 32·n`, `n ≤ 4`, and `p1 < p2 ≤ 192` (adaptive penalties are at most
+                // `p2`); `dirs` has 1 or 3 directions; the byte buffers have the sizes the
+                // kernels assert (set in `band`).
+                unsafe {
+                    simd::down_row8(n, horiz, cost, paths, dirs, p1, p2, pf, first, s, mode);
+                    if horiz {
+                        simd::horizontal_bwd8(n, cost, s, p1, pb);
+                    }
+                }
+                break 'fused true;
+            }
+            #[cfg(target_arch = "x86_64")]
+            if let Some(n) = self.fused_chunks() {
                 // SAFETY: `fused_chunks` is `Some` only at `Isa::Avx2` (probed) with
                 // `nd = 16·n`, `n ≤ 8`; `dirs` has 1 or 3 directions (`SgmPaths`); the
                 // buffers have the sizes the kernels assert (set in `band`).
@@ -645,6 +715,8 @@ impl Ctx<'_> {
         for i in 0..dirs.len() {
             std::mem::swap(&mut prev[i], &mut cur[i]);
             std::mem::swap(&mut prev_min[i], &mut cur_min[i]);
+            std::mem::swap(&mut prev8[i], &mut cur8[i]);
+            std::mem::swap(&mut prev_min8[i], &mut cur_min8[i]);
         }
     }
 

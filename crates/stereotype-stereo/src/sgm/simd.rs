@@ -58,6 +58,86 @@ pub(crate) unsafe fn hamming_row_avx512(
     }
 }
 
+/// Popcounts of the four `u64` lanes of `v`, each in the low byte of its lane (nibble table
+/// and `psadbw`).
+#[target_feature(enable = "avx2")]
+#[inline]
+fn popcnt4(v: __m256i) -> __m256i {
+    let lut = _mm256_setr_epi8(
+        0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3,
+        3, 4,
+    );
+    let nib = _mm256_set1_epi8(0x0f);
+    let lo = _mm256_shuffle_epi8(lut, _mm256_and_si256(v, nib));
+    let hi = _mm256_shuffle_epi8(lut, _mm256_and_si256(_mm256_srli_epi16::<4>(v), nib));
+    _mm256_sad_epu8(_mm256_add_epi8(lo, hi), _mm256_setzero_si256())
+}
+
+/// [`super::kernels::hamming_row_scalar`] in AVX2 for `nd` a multiple of 32: 32 candidates at
+/// a time, eight 4-word popcounts ([`popcnt4`]) shifted into the bytes of one vector (byte
+/// `8i + j` holds candidate `4j + i`), then one byte shuffle and two word unpacks put the 32
+/// counts in candidate order. Fewer shuffles than the compiler's per-4-word packing.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[target_feature(enable = "avx2")]
+pub(crate) unsafe fn hamming_row_avx2(
+    cl: &[u64],
+    crr: &[u64],
+    off: usize,
+    nd: usize,
+    cost: &mut [u8],
+) {
+    let w = cl.len();
+    assert!(nd % 32 == 0 && cost.len() >= w * nd);
+    // Pixel x reads crr[off − x .. off − x + nd]: x = w − 1 needs off ≥ w − 1, x = 0 needs
+    // off + nd ≤ crr.len().
+    assert!(w == 0 || (off + 1 >= w && off + nd <= crr.len()));
+    let pairs = _mm256_setr_epi8(
+        0, 8, 1, 9, 2, 10, 3, 11, 4, 12, 5, 13, 6, 14, 7, 15, 0, 8, 1, 9, 2, 10, 3, 11, 4, 12, 5,
+        13, 6, 14, 7, 15,
+    );
+    for (x, &l) in cl.iter().enumerate() {
+        let lv = _mm256_set1_epi64x(l as i64);
+        let rp = crr[off - x..off - x + nd].as_ptr();
+        let cp = cost[x * nd..(x + 1) * nd].as_mut_ptr();
+        for k0 in (0..nd).step_by(32) {
+            // SAFETY: `k0 + 32 ≤ nd`: the eight loads read `rp[k0..k0 + 32]`, inside the `nd`
+            // words of this pixel's slice; the two stores write `cp[k0..k0 + 32]`.
+            unsafe {
+                let pc = |j: usize| {
+                    popcnt4(_mm256_xor_si256(
+                        _mm256_loadu_si256(rp.add(k0 + 4 * j).cast()),
+                        lv,
+                    ))
+                };
+                let a = _mm256_or_si256(
+                    _mm256_or_si256(pc(0), _mm256_slli_epi64::<8>(pc(1))),
+                    _mm256_or_si256(
+                        _mm256_slli_epi64::<16>(pc(2)),
+                        _mm256_slli_epi64::<24>(pc(3)),
+                    ),
+                );
+                let b = _mm256_or_si256(
+                    _mm256_or_si256(
+                        _mm256_slli_epi64::<32>(pc(4)),
+                        _mm256_slli_epi64::<40>(pc(5)),
+                    ),
+                    _mm256_or_si256(
+                        _mm256_slli_epi64::<48>(pc(6)),
+                        _mm256_slli_epi64::<56>(pc(7)),
+                    ),
+                );
+                // Half 0 now holds candidates (4j, 4j + 1) as byte pairs, half 1 (4j + 2, 4j + 3).
+                let t = _mm256_shuffle_epi8(_mm256_or_si256(a, b), pairs);
+                let (t0, t1) = (_mm256_castsi256_si128(t), _mm256_extracti128_si256::<1>(t));
+                _mm_storeu_si128(cp.add(k0).cast(), _mm_unpacklo_epi16(t0, t1));
+                _mm_storeu_si128(cp.add(k0 + 16).cast(), _mm_unpackhi_epi16(t0, t1));
+            }
+        }
+    }
+}
+
 /// Horizontal minimum of 16 `u16` lanes (a safe `#[target_feature]` function, Rust ≥ 1.86 as
 /// the rest of the workspace's SIMD code; callable only from AVX2 code).
 #[target_feature(enable = "avx2")]
@@ -420,6 +500,303 @@ pub(crate) unsafe fn horizontal_bwd_avx2<const N: usize>(
     }
 }
 
+/// Minimum of `v`'s 32 `u8` lanes.
+#[target_feature(enable = "avx2")]
+#[inline]
+fn hmin32(v: __m256i) -> u8 {
+    let m = _mm_min_epu8(_mm256_castsi256_si128(v), _mm256_extracti128_si256::<1>(v));
+    // Each word's low byte becomes the minimum of its two bytes, its high byte 0.
+    let m = _mm_min_epu8(m, _mm_srli_epi16::<8>(m));
+    (_mm_cvtsi128_si32(_mm_minpos_epu16(m)) & 0xff) as u8
+}
+
+/// All lanes set to the minimum of `v`'s 32 `u8` lanes.
+#[target_feature(enable = "avx2")]
+#[inline]
+fn bmin32(v: __m256i) -> __m256i {
+    let m = _mm_min_epu8(_mm256_castsi256_si128(v), _mm256_extracti128_si256::<1>(v));
+    let m = _mm_min_epu8(m, _mm_srli_epi16::<8>(m));
+    _mm256_broadcastb_epi8(_mm_minpos_epu16(m))
+}
+
+/// [`step16`] on 32 `u8` lanes. Exact when `p2 + C_max ≤ 255` (the caller's bound): every
+/// path cost is then ≤ 255, the `+ p1` term saturates only above the centre lane `b` (so the
+/// minimum is unchanged), `t ≥ m` and the result does not wrap.
+#[target_feature(enable = "avx2")]
+#[inline]
+fn step32(
+    a: __m256i,
+    b: __m256i,
+    e: __m256i,
+    c: __m256i,
+    p1: __m256i,
+    m: __m256i,
+    p2: __m256i,
+) -> __m256i {
+    let t = _mm256_min_epu8(b, _mm256_adds_epu8(_mm256_min_epu8(a, e), p1));
+    _mm256_add_epi8(_mm256_min_epu8(_mm256_sub_epi8(t, m), p2), c)
+}
+
+/// [`shifted`] for 32 `u8` lanes.
+#[target_feature(enable = "avx2")]
+#[inline]
+fn shifted8<const N: usize>(h: &[__m256i; N], k: usize, sent: __m256i) -> (__m256i, __m256i) {
+    let before = if k == 0 { sent } else { h[k - 1] };
+    let after = if k + 1 == N { sent } else { h[k + 1] };
+    let t0 = _mm256_permute2x128_si256::<0x21>(before, h[k]);
+    let t1 = _mm256_permute2x128_si256::<0x21>(h[k], after);
+    (
+        _mm256_alignr_epi8::<15>(h[k], t0),
+        _mm256_alignr_epi8::<1>(t1, h[k]),
+    )
+}
+
+/// `v`'s 32 `u8` lanes widened to two `u16` vectors (lanes 0..16, 16..32).
+#[target_feature(enable = "avx2")]
+#[inline]
+fn widen(v: __m256i) -> (__m256i, __m256i) {
+    (
+        _mm256_cvtepu8_epi16(_mm256_castsi256_si128(v)),
+        _mm256_cvtepu8_epi16(_mm256_extracti128_si256::<1>(v)),
+    )
+}
+
+/// The path buffers of the byte kernels: per direction the previous and current row's path
+/// costs (`nd + 2` lanes per pixel, [`super::kernels::SENTINEL8`] at both ends) and their per-pixel minima.
+pub(crate) struct BytePaths<'a> {
+    /// Previous row's path costs, per direction.
+    pub prev: &'a [Vec<u8>; 3],
+    /// Previous row's minima.
+    pub prev_min: &'a [Vec<u8>; 3],
+    /// This row's path costs (written).
+    pub cur: &'a mut [Vec<u8>; 3],
+    /// This row's minima (written).
+    pub cur_min: &'a mut [Vec<u8>; 3],
+    /// A path start: 0 for every disparity, sentinels at both ends.
+    pub zero: &'a [u8],
+}
+
+/// [`down_row_avx2`] with the path costs in 32 `u8` lanes: the same recurrence, the same sums
+/// (`u16`), bit for bit, when `p2 + 63 ≤ 255` (costs are ≤ 63, adaptive penalties ≤ `p2`), as
+/// the caller checks. Half the path-cost memory and twice the lanes per instruction.
+///
+/// # Safety
+/// The CPU must have AVX2; `nd = 32·N`, `1 ≤ D ≤ 3`; `p1 < p2[·] ≤ 192`.
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+pub(crate) unsafe fn down_row8_avx2<const N: usize, const D: usize, const HORIZ: bool>(
+    cost: &[u8],
+    paths: BytePaths<'_>,
+    dx: &[i32],
+    p1: u16,
+    p2: &[Vec<u16>; 3],
+    p2f: &[u16],
+    first: bool,
+    s: &mut [u16],
+    mode: SumMode,
+) {
+    let BytePaths {
+        prev,
+        prev_min,
+        cur,
+        cur_min,
+        zero,
+    } = paths;
+    let nd = 32 * N;
+    let nds = nd + 2;
+    let w = cur_min[0].len();
+    assert!(D >= 1 && D <= 3 && dx.len() >= D && zero.len() == nds && cost.len() >= w * nd);
+    for i in 0..D {
+        assert!(prev[i].len() == w * nds && cur[i].len() == w * nds);
+        assert!(prev_min[i].len() == w && cur_min[i].len() == w && p2[i].len() >= w);
+    }
+    assert!(mode == SumMode::None || s.len() >= w * nd);
+    assert!(!HORIZ || (p2f.len() >= w && mode != SumMode::None));
+    let p1v = _mm256_set1_epi8(p1 as u8 as i8);
+    let sent = _mm256_set1_epi8(super::kernels::SENTINEL8 as i8);
+    let mut h = [_mm256_setzero_si256(); N];
+    let mut hm = _mm256_setzero_si256();
+    let sp = s.as_mut_ptr();
+    for x in 0..w {
+        let mut lp = [zero.as_ptr(); D];
+        let mut mv = [_mm256_setzero_si256(); D];
+        let mut p2v = [_mm256_setzero_si256(); D];
+        let mut mn = [_mm256_set1_epi8(-1); D];
+        let mut cp = [std::ptr::null_mut::<u8>(); D];
+        for i in 0..D {
+            let px = x as i64 + i64::from(dx[i]);
+            if !first && (0..w as i64).contains(&px) {
+                let px = px as usize;
+                lp[i] = prev[i][px * nds..(px + 1) * nds].as_ptr();
+                mv[i] = _mm256_set1_epi8(prev_min[i][px] as i8);
+            }
+            p2v[i] = _mm256_set1_epi8(p2[i][x] as u8 as i8);
+            cp[i] = cur[i][x * nds..(x + 1) * nds].as_mut_ptr();
+        }
+        let p2h = if HORIZ {
+            _mm256_set1_epi8(p2f[x] as u8 as i8)
+        } else {
+            p2v[0]
+        };
+        let mut hn = [_mm256_setzero_si256(); N];
+        let mut hmn = _mm256_set1_epi8(-1);
+        let cx = cost[x * nd..(x + 1) * nd].as_ptr();
+        for k in 0..N {
+            let o = 32 * k;
+            // SAFETY: `o + 32 ≤ nd`: the cost load reads `cost[x·nd + o..][..32]`; each `lp` is a
+            // padded row of `nds = nd + 2` bytes, so loads at `o`, `o + 1`, `o + 2` end by
+            // `o + 34 ≤ nds`; the store at `1 + o` ends by `o + 33 ≤ nds`; `s` holds `w·nd`.
+            unsafe {
+                let c = _mm256_loadu_si256(cx.add(o).cast());
+                let mut lo = _mm256_setzero_si256();
+                let mut hi = _mm256_setzero_si256();
+                for i in 0..D {
+                    let a = _mm256_loadu_si256(lp[i].add(o).cast());
+                    let b = _mm256_loadu_si256(lp[i].add(o + 1).cast());
+                    let e = _mm256_loadu_si256(lp[i].add(o + 2).cast());
+                    let v = step32(a, b, e, c, p1v, mv[i], p2v[i]);
+                    _mm256_storeu_si256(cp[i].add(1 + o).cast(), v);
+                    mn[i] = _mm256_min_epu8(mn[i], v);
+                    let (vl, vh) = widen(v);
+                    (lo, hi) = if i == 0 {
+                        (vl, vh)
+                    } else {
+                        (_mm256_add_epi16(lo, vl), _mm256_add_epi16(hi, vh))
+                    };
+                }
+                if HORIZ {
+                    let (a, e) = shifted8(&h, k, sent);
+                    let v = step32(a, h[k], e, c, p1v, hm, p2h);
+                    hn[k] = v;
+                    hmn = _mm256_min_epu8(hmn, v);
+                    let (vl, vh) = widen(v);
+                    lo = _mm256_add_epi16(lo, vl);
+                    hi = _mm256_add_epi16(hi, vh);
+                }
+                let so = sp.add(x * nd + o).cast::<__m256i>();
+                let so2 = sp.add(x * nd + o + 16).cast::<__m256i>();
+                match mode {
+                    SumMode::None => {}
+                    SumMode::Write => {
+                        _mm256_storeu_si256(so, lo);
+                        _mm256_storeu_si256(so2, hi);
+                    }
+                    SumMode::Add => {
+                        _mm256_storeu_si256(so, _mm256_adds_epu16(_mm256_loadu_si256(so), lo));
+                        _mm256_storeu_si256(so2, _mm256_adds_epu16(_mm256_loadu_si256(so2), hi));
+                    }
+                }
+            }
+        }
+        for i in 0..D {
+            cur_min[i][x] = hmin32(mn[i]);
+        }
+        if HORIZ {
+            h = hn;
+            hm = bmin32(hmn);
+        }
+    }
+}
+
+/// [`horizontal_bwd_avx2`] with the path costs in 32 `u8` lanes (exact under the bound of
+/// [`down_row8_avx2`]).
+///
+/// # Safety
+/// The CPU must have AVX2; `32·N` disparities; `p1 < p2b[·] ≤ 192`.
+#[target_feature(enable = "avx2")]
+pub(crate) unsafe fn horizontal_bwd8_avx2<const N: usize>(
+    cost: &[u8],
+    s: &mut [u16],
+    p1: u16,
+    p2b: &[u16],
+) {
+    let nd = 32 * N;
+    let w = p2b.len();
+    assert!(cost.len() >= w * nd && s.len() >= w * nd);
+    let p1v = _mm256_set1_epi8(p1 as u8 as i8);
+    let sent = _mm256_set1_epi8(super::kernels::SENTINEL8 as i8);
+    let mut h = [_mm256_setzero_si256(); N];
+    let mut hm = _mm256_setzero_si256();
+    for x in (0..w).rev() {
+        let p2h = _mm256_set1_epi8(p2b[x] as u8 as i8);
+        let cx = cost[x * nd..(x + 1) * nd].as_ptr();
+        let sx = s[x * nd..(x + 1) * nd].as_mut_ptr();
+        let mut hn = [_mm256_setzero_si256(); N];
+        let mut hmn = _mm256_set1_epi8(-1);
+        for k in 0..N {
+            // SAFETY: `32k + 32 ≤ nd`: inside this pixel's `nd` costs and sums.
+            unsafe {
+                let c = _mm256_loadu_si256(cx.add(32 * k).cast());
+                let (a, e) = shifted8(&h, k, sent);
+                let v = step32(a, h[k], e, c, p1v, hm, p2h);
+                hn[k] = v;
+                hmn = _mm256_min_epu8(hmn, v);
+                let (vl, vh) = widen(v);
+                let so = sx.add(32 * k).cast::<__m256i>();
+                let so2 = sx.add(32 * k + 16).cast::<__m256i>();
+                _mm256_storeu_si256(so, _mm256_adds_epu16(_mm256_loadu_si256(so), vl));
+                _mm256_storeu_si256(so2, _mm256_adds_epu16(_mm256_loadu_si256(so2), vh));
+            }
+        }
+        h = hn;
+        hm = bmin32(hmn);
+    }
+}
+
+/// [`down_row8_avx2`] for `n = nd / 32` in `1..=4` and the 1 or 3 paths of `dx`.
+///
+/// # Safety
+/// As [`down_row8_avx2`]; `n` in `1..=4` and `dx.len()` in `{1, 3}` (else it panics).
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+pub(crate) unsafe fn down_row8(
+    n: usize,
+    horiz: bool,
+    cost: &[u8],
+    paths: BytePaths<'_>,
+    dx: &[i32],
+    p1: u16,
+    p2: &[Vec<u16>; 3],
+    p2f: &[u16],
+    first: bool,
+    s: &mut [u16],
+    mode: SumMode,
+) {
+    macro_rules! go {
+        ($($n:literal)*) => {
+            match (n, dx.len(), horiz) {
+                $(
+                    ($n, 1, false) => down_row8_avx2::<$n, 1, false>(cost, paths, dx, p1, p2, p2f, first, s, mode),
+                    ($n, 1, true) => down_row8_avx2::<$n, 1, true>(cost, paths, dx, p1, p2, p2f, first, s, mode),
+                    ($n, 3, false) => down_row8_avx2::<$n, 3, false>(cost, paths, dx, p1, p2, p2f, first, s, mode),
+                    ($n, 3, true) => down_row8_avx2::<$n, 3, true>(cost, paths, dx, p1, p2, p2f, first, s, mode),
+                )*
+                _ => unreachable!("byte SGM rows: nd / 32 = {n} paths {}", dx.len()),
+            }
+        };
+    }
+    // SAFETY: AVX2 and the sizes are this function's preconditions.
+    unsafe { go!(1 2 3 4) }
+}
+
+/// [`horizontal_bwd8_avx2`] for `n = nd / 32` in `1..=4`.
+///
+/// # Safety
+/// As [`horizontal_bwd8_avx2`]; `n` in `1..=4` (else it panics).
+#[target_feature(enable = "avx2")]
+pub(crate) unsafe fn horizontal_bwd8(n: usize, cost: &[u8], s: &mut [u16], p1: u16, p2b: &[u16]) {
+    macro_rules! go {
+        ($($n:literal)*) => {
+            match n {
+                $( $n => horizontal_bwd8_avx2::<$n>(cost, s, p1, p2b), )*
+                _ => unreachable!("byte SGM rows: nd / 32 = {n}"),
+            }
+        };
+    }
+    // SAFETY: AVX2 and the sizes are this function's preconditions.
+    unsafe { go!(1 2 3 4) }
+}
+
 /// [`down_row_avx2`] for `n = nd / 16` in `1..=8` and the 1 or 3 paths of `dx`.
 ///
 /// # Safety
@@ -503,6 +880,162 @@ mod tests {
             let mut got = vec![1u8; w * nd];
             // SAFETY: probed just above.
             unsafe { hamming_row_avx512(&cl, &crr, off, nd, &mut got) };
+            assert_eq!(got, want, "nd {nd}");
+        }
+    }
+
+    /// The byte kernels against the 16-bit fused kernels on random rows at the bound
+    /// (`p2 = 192`, costs up to 63, previous path costs up to `p2 + 63 = 255`), every width
+    /// `N`, 1 and 3 directions, with and without the horizontal path, writing and adding.
+    #[test]
+    fn byte_kernels_match_word_kernels() {
+        if !std::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let mut g = stereotype_testkit::rng(23);
+        let w = 37;
+        let dxs = [-1i32, 0, 1];
+        for n in 1..=4usize {
+            let nd = 32 * n;
+            let nds = nd + 2;
+            for (d, horiz, mode, first) in [
+                (1usize, false, SumMode::Write, false),
+                (3, true, SumMode::Add, false),
+                (3, false, SumMode::None, false),
+                (1, true, SumMode::Write, true),
+            ] {
+                let (p1, p2max) = (g.random_range(1..40u16), 192u16);
+                let cost: Vec<u8> = (0..w * nd).map(|_| g.random_range(0..=63)).collect();
+                let p2: [Vec<u16>; 3] = std::array::from_fn(|_| {
+                    (0..w).map(|_| g.random_range(p1 + 1..=p2max)).collect()
+                });
+                let p2f: Vec<u16> = (0..w).map(|_| g.random_range(p1 + 1..=p2max)).collect();
+                let p2b: Vec<u16> = (0..w).map(|_| g.random_range(p1 + 1..=p2max)).collect();
+                // Previous path rows: costs up to p2 + 63 over a per-pixel floor, some lanes equal.
+                let prev8: [Vec<u8>; 3] = std::array::from_fn(|_| {
+                    let mut v = vec![kernels::SENTINEL8; w * nds];
+                    for x in 0..w {
+                        let lo = g.random_range(0..=60u8);
+                        for k in 1..=nd {
+                            v[x * nds + k] = g.random_range(lo..=255);
+                        }
+                    }
+                    v
+                });
+                let prev_min8: [Vec<u8>; 3] = std::array::from_fn(|i| {
+                    (0..w)
+                        .map(|x| {
+                            *prev8[i][x * nds + 1..x * nds + nd + 1]
+                                .iter()
+                                .min()
+                                .unwrap()
+                        })
+                        .collect()
+                });
+                let widen_row = |v: &[u8], sent: u16| -> Vec<u16> {
+                    v.iter()
+                        .enumerate()
+                        .map(|(j, &b)| {
+                            if j % nds == 0 || j % nds == nds - 1 {
+                                sent
+                            } else {
+                                u16::from(b)
+                            }
+                        })
+                        .collect()
+                };
+                let prev: [Vec<u16>; 3] =
+                    std::array::from_fn(|i| widen_row(&prev8[i], kernels::SENTINEL));
+                let prev_min: [Vec<u16>; 3] =
+                    std::array::from_fn(|i| prev_min8[i].iter().map(|&m| u16::from(m)).collect());
+                let s0: Vec<u16> = (0..w * nd).map(|_| g.random_range(0..2000)).collect();
+                let mut zero = vec![0u16; nds];
+                (zero[0], zero[nd + 1]) = (kernels::SENTINEL, kernels::SENTINEL);
+                let mut zero8 = vec![0u8; nds];
+                (zero8[0], zero8[nd + 1]) = (kernels::SENTINEL8, kernels::SENTINEL8);
+
+                let mut cur: [Vec<u16>; 3] =
+                    std::array::from_fn(|_| vec![kernels::SENTINEL; w * nds]);
+                let mut cur_min: [Vec<u16>; 3] = std::array::from_fn(|_| vec![0; w]);
+                let mut want = s0.clone();
+                let mut cur8: [Vec<u8>; 3] =
+                    std::array::from_fn(|_| vec![kernels::SENTINEL8; w * nds]);
+                let mut cur_min8: [Vec<u8>; 3] = std::array::from_fn(|_| vec![0; w]);
+                let mut got = s0.clone();
+                let dx = if d == 1 { &dxs[1..2] } else { &dxs[..] };
+                // SAFETY: AVX2 probed above; sizes as the kernels assert.
+                unsafe {
+                    down_row(
+                        2 * n,
+                        horiz,
+                        &cost,
+                        &prev,
+                        &prev_min,
+                        &mut cur,
+                        &mut cur_min,
+                        dx,
+                        p1,
+                        &p2,
+                        &p2f,
+                        &zero,
+                        first,
+                        &mut want,
+                        mode,
+                    );
+                    let paths = BytePaths {
+                        prev: &prev8,
+                        prev_min: &prev_min8,
+                        cur: &mut cur8,
+                        cur_min: &mut cur_min8,
+                        zero: &zero8,
+                    };
+                    down_row8(
+                        n, horiz, &cost, paths, dx, p1, &p2, &p2f, first, &mut got, mode,
+                    );
+                    if horiz {
+                        horizontal_bwd(2 * n, &cost, &mut want, p1, &p2b);
+                        horizontal_bwd8(n, &cost, &mut got, p1, &p2b);
+                    }
+                }
+                let what = format!("nd {nd} dirs {d} horiz {horiz} first {first}");
+                assert_eq!(got, want, "{what}: sums");
+                for i in 0..d {
+                    assert_eq!(
+                        widen_row(&cur8[i], kernels::SENTINEL),
+                        cur[i],
+                        "{what}: path {i}"
+                    );
+                    let m8: Vec<u16> = cur_min8[i].iter().map(|&m| u16::from(m)).collect();
+                    assert_eq!(m8, cur_min[i], "{what}: minima {i}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn hamming_avx2_matches_scalar() {
+        if !std::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let mut g = stereotype_testkit::rng(29);
+        for nd in [32usize, 64, 96, 128, 256] {
+            let w = 37;
+            // Words with every popcount 0..=64 among them (all-zero and all-one included).
+            fn word(g: &mut impl RngExt) -> u64 {
+                match g.random_range(0..4) {
+                    0 => 0,
+                    1 => u64::MAX,
+                    _ => g.random::<u64>() >> g.random_range(0..64),
+                }
+            }
+            let cl: Vec<u64> = (0..w).map(|_| word(&mut g)).collect();
+            let crr: Vec<u64> = (0..w + nd + 3).map(|_| word(&mut g)).collect();
+            let off = w + 1;
+            let mut want = vec![0u8; w * nd];
+            kernels::hamming_row_scalar(&cl, &crr, off, nd, &mut want);
+            let mut got = vec![1u8; w * nd];
+            // SAFETY: probed above.
+            unsafe { hamming_row_avx2(&cl, &crr, off, nd, &mut got) };
             assert_eq!(got, want, "nd {nd}");
         }
     }

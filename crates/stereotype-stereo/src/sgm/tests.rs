@@ -135,22 +135,33 @@ fn bad_parameters_are_named() {
 }
 
 /// The fused AVX2 path passes (down/up directions with the horizontal ones, sums written then
-/// added) against the scalar reference in every path mode, for disparity counts 16..=128 (and
-/// 144, which takes the reference kernels at every ISA), odd widths, adaptive P2 on and off,
-/// BT and census costs, and for 1 and 2 threads (taller than one band: warm-up rows and band
-/// seams).
+/// added; 8-bit path costs where P2 allows, 16-bit otherwise) against the scalar reference in
+/// every path mode, for disparity counts 16..=128 (and 144, which takes the reference kernels
+/// at every ISA), odd widths, adaptive P2 on and off, BT and census costs, and for 1 and 2
+/// threads (taller than one band: warm-up rows and band seams).
 #[test]
 fn fused_passes_match_reference_in_every_mode() {
+    // (nd, paths, min_disparity, adaptive_p2, cost, p2): at AVX2 the byte kernels take nd a
+    // multiple of 32 with p2 ≤ 192 (192: path costs reach 255), the 16-bit ones the rest.
     let cases = [
-        (16u32, SgmPaths::Three, 0i32, false, CostKind::Census),
-        (32, SgmPaths::Five, -4, true, CostKind::Census),
-        (48, SgmPaths::Four, 0, false, CostKind::Bt),
-        (64, SgmPaths::Eight, 3, true, CostKind::Census),
-        (80, SgmPaths::Three, 0, true, CostKind::Census),
-        (128, SgmPaths::Five, 0, false, CostKind::Census),
-        (144, SgmPaths::Five, 0, false, CostKind::Census),
+        (
+            16u32,
+            SgmPaths::Three,
+            0i32,
+            false,
+            CostKind::Census,
+            120u32,
+        ),
+        (32, SgmPaths::Five, -4, true, CostKind::Census, 120),
+        (48, SgmPaths::Four, 0, false, CostKind::Bt, 120),
+        (64, SgmPaths::Eight, 3, true, CostKind::Census, 120),
+        (80, SgmPaths::Three, 0, true, CostKind::Census, 120),
+        (128, SgmPaths::Five, 0, false, CostKind::Census, 120),
+        (144, SgmPaths::Five, 0, false, CostKind::Census, 120),
+        (96, SgmPaths::Four, 0, false, CostKind::Bt, 192),
+        (64, SgmPaths::Five, 0, false, CostKind::Census, 193),
     ];
-    for (case, &(nd, paths, min_disparity, adaptive_p2, cost)) in cases.iter().enumerate() {
+    for (case, &(nd, paths, min_disparity, adaptive_p2, cost, p2)) in cases.iter().enumerate() {
         let w = nd as usize + 61 + 2 * case;
         let h = if case % 2 == 0 { 170 } else { 45 };
         let (l, r, _) = slanted_pair(w, h, f64::from(nd) / 3.0, 0.05, 40 + case as u64);
@@ -160,6 +171,7 @@ fn fused_passes_match_reference_in_every_mode() {
             paths,
             adaptive_p2,
             cost,
+            p2,
             uniqueness_ratio: [10, 0][case % 2],
             lr_max_diff: [Some(1), None][case % 2],
             ..Default::default()
