@@ -41,6 +41,30 @@ pub struct TipParams {
     pub height_range_mm: [f64; 2],
     /// Fingertip radius used when the silhouette width cannot be measured (mm, default 7.5).
     pub default_radius_mm: f64,
+    /// Whether the skin score is smoothed (3×3 box) before the contour and the tip disparity
+    /// are taken from it (default: when the camera is noisy, see [`ScoreSmoothing::Auto`]).
+    pub smoothing: ScoreSmoothing,
+}
+
+/// When [`TipDetector`] smooths the skin score.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ScoreSmoothing {
+    /// Never: the sharpest contour (a clean camera).
+    Off,
+    /// Always.
+    On,
+    /// When the image noise (of the luma `(R + 2G + B) / 4`, standard deviation in grey
+    /// levels), measured on every frame and averaged over frames, exceeds `noise_above`
+    /// (switched off again 0.2 below it). The default 3.8 lies between the simulator's clean
+    /// cameras (2.6–3.7, texture included) and its dim-light and noisy-webcam ones (3.9–5.2).
+    /// Per-pixel noise makes the contour's first skin pixel jump between rows and the
+    /// silhouette patches disagree; the 3×3 mean cuts it threefold, at the price of a softer
+    /// outline, which on a clean image moves tips and thumbs (measured: it loses presses on
+    /// low-noise clips, see docs/bench/2026-12-13-typing.md).
+    Auto {
+        /// Threshold, grey levels (σ).
+        noise_above: f64,
+    },
 }
 
 impl Default for TipParams {
@@ -52,6 +76,7 @@ impl Default for TipParams {
             margin_mm: 3.0,
             height_range_mm: [-30.0, 150.0],
             default_radius_mm: 7.5,
+            smoothing: ScoreSmoothing::Auto { noise_above: 3.8 },
         }
     }
 }
@@ -94,6 +119,15 @@ impl TipParams {
                 "default_radius_mm",
                 self.default_radius_mm,
                 "2 < value < 20 mm",
+            );
+        }
+        if let ScoreSmoothing::Auto { noise_above } = self.smoothing
+            && !(noise_above > 0.0 && noise_above < 100.0)
+        {
+            return bad(
+                "smoothing.noise_above",
+                noise_above,
+                "0 < value < 100 grey levels",
             );
         }
         Ok(())
@@ -141,6 +175,14 @@ pub struct TipDetector {
     params: TipParams,
     score_l: Image<u8>,
     score_r: Image<u8>,
+    /// The smoothed scores (used while `smooth` is on) and the chroma scratch behind them.
+    smooth_l: Image<u8>,
+    smooth_r: Image<u8>,
+    chroma: Vec<i16>,
+    colsum: Vec<i16>,
+    /// Image noise averaged over frames, and whether smoothing is on.
+    gate: NoiseGate,
+    smooth: bool,
     span: Vec<(usize, usize)>,
     ytop: Vec<f64>,
     tips: Vec<Tip>,
@@ -148,6 +190,92 @@ pub struct TipDetector {
 }
 
 const SCORE_CAP: i32 = 60;
+
+/// The [`ScoreSmoothing::Auto`] decision: the per-frame noise averaged over frames
+/// (exponentially, weight 0.2 for the newest), on above the threshold, off 0.2 below it, so a
+/// camera near the threshold does not flip between frames.
+#[derive(Clone, Copy, Debug, Default)]
+struct NoiseGate {
+    avg: Option<f64>,
+    on: bool,
+}
+
+impl NoiseGate {
+    fn update(&mut self, now: f64, above: f64) -> bool {
+        let avg = self.avg.map_or(now, |a| a + 0.2 * (now - a));
+        self.avg = Some(avg);
+        self.on = if self.on {
+            avg > above - 0.2
+        } else {
+            avg > above
+        };
+        self.on
+    }
+}
+
+/// Noise of `img`'s luma `(R + 2G + B) / 4` in grey levels (σ): the median absolute difference of horizontally adjacent
+/// luma values (every second row and pixel pair), which a textured but mostly flat scene — key
+/// caps, paper — leaves to the sensor, scaled to a standard deviation (`MAD / (0.6745·√2)`).
+fn luma_noise(img: &Image<Rgb8>) -> f64 {
+    // Luma as R + 2G + B: four times the grey level.
+    let luma = |p: Rgb8| i32::from(p[0]) + 2 * i32::from(p[1]) + i32::from(p[2]);
+    let mut hist = [0u32; 1024];
+    let mut n = 0u32;
+    for y in (0..img.height()).step_by(2) {
+        for pair in img.row(y).chunks_exact(2) {
+            hist[(luma(pair[0]) - luma(pair[1])).unsigned_abs().min(1023) as usize] += 1;
+            n += 1;
+        }
+    }
+    let mut acc = 0;
+    let med = hist
+        .iter()
+        .position(|&c| {
+            acc += c;
+            acc * 2 >= n
+        })
+        .unwrap_or(0);
+    med as f64 / 4.0 / (0.6745 * std::f64::consts::SQRT_2)
+}
+
+/// [`skin_score`] of the 3×3 mean chroma (edges replicated).
+fn smoothed_skin_score(
+    img: &Image<Rgb8>,
+    out: &mut Image<u8>,
+    threshold: i32,
+    chroma: &mut Vec<i16>,
+    colsum: &mut Vec<i16>,
+) {
+    let (w, h) = (img.width(), img.height());
+    if out.width() != w || out.height() != h {
+        *out = Image::new(w, h);
+    }
+    if w == 0 || h == 0 {
+        return;
+    }
+    chroma.clear();
+    for y in 0..h {
+        chroma.extend(
+            img.row(y)
+                .iter()
+                .map(|p| 2 * i16::from(p[0]) - i16::from(p[1]) - i16::from(p[2])),
+        );
+    }
+    colsum.resize(w, 0);
+    for y in 0..h {
+        let rows = [y.saturating_sub(1), y, (y + 1).min(h - 1)].map(|r| &chroma[r * w..][..w]);
+        // |chroma| ≤ 510, so three of them fit i16, and nine in i32 below.
+        for (x, c) in colsum.iter_mut().enumerate() {
+            *c = rows[0][x] + rows[1][x] + rows[2][x];
+        }
+        for (x, o) in out.row_mut(y).iter_mut().enumerate() {
+            let s = i32::from(colsum[x.saturating_sub(1)])
+                + i32::from(colsum[x])
+                + i32::from(colsum[(x + 1).min(w - 1)]);
+            *o = (s / 9 - threshold).clamp(0, SCORE_CAP) as u8;
+        }
+    }
+}
 
 fn skin_score(img: &Image<Rgb8>, out: &mut Image<u8>, threshold: i32) {
     if out.width() != img.width() || out.height() != img.height() {
@@ -172,6 +300,12 @@ impl TipDetector {
             params,
             score_l: Image::new(0, 0),
             score_r: Image::new(0, 0),
+            smooth_l: Image::new(0, 0),
+            smooth_r: Image::new(0, 0),
+            chroma: Vec::new(),
+            colsum: Vec::new(),
+            gate: NoiseGate::default(),
+            smooth: false,
             span: Vec::new(),
             ytop: Vec::new(),
             tips: Vec::new(),
@@ -183,6 +317,14 @@ impl TipDetector {
     #[must_use]
     pub fn params(&self) -> &TipParams {
         &self.params
+    }
+
+    /// The image noise averaged over the frames seen so far (grey levels, σ; `None` before
+    /// the first frame or unless [`ScoreSmoothing::Auto`]), and whether the last frame's skin
+    /// score was smoothed.
+    #[must_use]
+    pub fn noise(&self) -> (Option<f64>, bool) {
+        (self.gate.avg, self.smooth)
     }
 
     /// The keyboard's footprint per ROI column: the rows `[y0, y1)` (ROI coordinates) between
@@ -236,7 +378,11 @@ impl TipDetector {
 
     /// The hands' upper contour in the left view (sub-pixel rows, NaN = no skin).
     fn contour(&mut self) {
-        let sc = &self.score_l;
+        let sc = if self.smooth {
+            &self.smooth_l
+        } else {
+            &self.score_l
+        };
         self.ytop.clear();
         for (x, &(y0, y1)) in self.span.iter().enumerate() {
             let mut found = f64::NAN;
@@ -281,6 +427,22 @@ impl TipDetector {
         let p = self.params;
         skin_score(left, &mut self.score_l, p.chroma_threshold);
         skin_score(right, &mut self.score_r, p.chroma_threshold);
+        self.smooth = match p.smoothing {
+            ScoreSmoothing::Off => false,
+            ScoreSmoothing::On => true,
+            ScoreSmoothing::Auto { noise_above } => self.gate.update(luma_noise(left), noise_above),
+        };
+        if self.smooth {
+            for (img, out) in [(left, &mut self.smooth_l), (right, &mut self.smooth_r)] {
+                smoothed_skin_score(
+                    img,
+                    out,
+                    p.chroma_threshold,
+                    &mut self.chroma,
+                    &mut self.colsum,
+                );
+            }
+        }
         self.footprint(geometry, pose, layout, roi);
         self.contour();
         self.tips.clear();
@@ -384,14 +546,19 @@ impl TipDetector {
         if x0 < 0 || x1 >= rw || y1 <= y0 {
             return None;
         }
+        let (matched_l, matched_r) = if self.smooth {
+            (&self.smooth_l, &self.smooth_r)
+        } else {
+            (&self.score_l, &self.score_r)
+        };
         let ssd = |d: isize| -> Option<f64> {
             if x0 - d < 0 || x1 - d >= rw {
                 return None;
             }
             let mut s = 0.0;
             for yy in y0..=y1 {
-                let rl = self.score_l.row(yy as usize);
-                let rr = self.score_r.row(yy as usize);
+                let rl = matched_l.row(yy as usize);
+                let rr = matched_r.row(yy as usize);
                 for xx in x0..=x1 {
                     let a = f64::from(rl[xx as usize]);
                     let b = f64::from(rr[(xx - d) as usize]);
@@ -458,5 +625,84 @@ impl TipDetector {
         };
         t.set_radius(radius, pose);
         Some(t)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::RngExt;
+
+    /// A flat grey image with Gaussian grey noise `sigma` (the same on all three channels, so
+    /// the luma carries all of it), rounded to 8 bits.
+    fn noisy_grey(w: usize, h: usize, sigma: f64, seed: u64) -> Image<Rgb8> {
+        let mut g = stereotype_testkit::rng(seed);
+        Image::from_fn(w, h, |_, _| {
+            // Box–Muller.
+            let (u1, u2): (f64, f64) = (g.random_range(1e-12..1.0), g.random());
+            let n = (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
+            let v = (128.0 + sigma * n).round().clamp(0.0, 255.0) as u8;
+            [v, v, v]
+        })
+    }
+
+    #[test]
+    fn luma_noise_reads_the_sensor_sigma() {
+        // The median of |a − b| of two N(0, σ²) draws is 0.6745·√2·σ; the estimate's own
+        // spread on 320×240 pixels is far below 10 %, and the median of integer differences
+        // is quantised to 0.25 grey levels, 0.26 σ-units after scaling (≤ 10 % at σ ≥ 3).
+        for sigma in [3.0, 5.0, 8.0] {
+            let got = luma_noise(&noisy_grey(320, 240, sigma, 4));
+            assert!((got - sigma).abs() < 0.1 * sigma + 0.3, "σ {sigma}: {got}");
+        }
+        assert_eq!(luma_noise(&noisy_grey(64, 64, 0.0, 1)), 0.0);
+    }
+
+    #[test]
+    fn noise_gate_averages_and_holds() {
+        let mut g = NoiseGate::default();
+        assert!(!g.update(3.0, 3.8));
+        // One noisy frame moves the average by a fifth: not enough.
+        assert!(!g.update(5.0, 3.8));
+        for _ in 0..10 {
+            g.update(5.0, 3.8);
+        }
+        assert!(g.on);
+        // Slightly below the threshold, inside the 0.2 hysteresis: stays on.
+        for _ in 0..30 {
+            g.update(3.7, 3.8);
+        }
+        assert!(g.on, "{:?}", g.avg);
+        for _ in 0..30 {
+            g.update(3.5, 3.8);
+        }
+        assert!(!g.on, "{:?}", g.avg);
+    }
+
+    #[test]
+    fn smoothed_score_is_the_three_by_three_mean() {
+        let mut g = stereotype_testkit::rng(5);
+        for (w, h) in [(1usize, 1usize), (2, 5), (17, 9)] {
+            let img: Image<Rgb8> =
+                Image::from_fn(w, h, |_, _| [g.random(), g.random(), g.random()]);
+            let (mut out, mut c, mut cs) = (Image::new(0, 0), Vec::new(), Vec::new());
+            smoothed_skin_score(&img, &mut out, 40, &mut c, &mut cs);
+            let chroma = |x: usize, y: usize| {
+                let p = img.row(y)[x];
+                2 * i32::from(p[0]) - i32::from(p[1]) - i32::from(p[2])
+            };
+            for y in 0..h {
+                for x in 0..w {
+                    let mut s = 0;
+                    for yy in [y.saturating_sub(1), y, (y + 1).min(h - 1)] {
+                        for xx in [x.saturating_sub(1), x, (x + 1).min(w - 1)] {
+                            s += chroma(xx, yy);
+                        }
+                    }
+                    let want = (s / 9 - 40).clamp(0, SCORE_CAP) as u8;
+                    assert_eq!(out.row(y)[x], want, "{w}x{h} ({x},{y})");
+                }
+            }
+        }
     }
 }

@@ -11,10 +11,12 @@
 use nalgebra::{Matrix3, Vector3};
 use stereotype_sim::recording::{self, WriteOptions};
 use stereotype_sim::{Scenario, Simulator};
+use stereotype_typing::KeyEvent;
 use stereotype_typing::recognizer::{Recognizer, RecognizerParams};
 use stereotype_typing::score::{Truth, score};
 use stereotype_typing::source::{FrameSource, RecordingSource, StereoFrame};
 use stereotype_typing::text::TextBuilder;
+use stereotype_typing::tips::ScoreSmoothing;
 
 struct Run {
     score: stereotype_typing::score::TypingScore,
@@ -26,22 +28,26 @@ struct Run {
 
 /// Renders `seconds` of a built-in scenario, types it and scores it.
 fn run_clip(scenario: &str, seconds: f64) -> Run {
+    let dir = render(scenario, seconds);
+    recognise(dir.path(), RecognizerParams::default()).0
+}
+
+/// Renders `seconds` of a built-in scenario into a temporary recording folder.
+fn render(scenario: &str, seconds: f64) -> tempfile::TempDir {
     let dir = tempfile::tempdir().unwrap();
     let mut sc = Scenario::builtin(scenario).unwrap();
     sc.seconds = seconds;
     let sim = Simulator::new(&sc, None).unwrap();
     recording::write(&sim, dir.path(), &WriteOptions::default(), &mut |_, _| {}).unwrap();
+    dir
+}
 
-    let rig = stereotype_calib::read_rig(dir.path().join("rig.yaml")).unwrap();
-    let layout = stereotype_layout::Layout::load(dir.path().join("layout.json")).unwrap();
-    let mut src = RecordingSource::open(dir.path()).unwrap();
-    let mut rec = Recognizer::new(
-        &rig,
-        src.size(),
-        layout.clone(),
-        RecognizerParams::default(),
-    )
-    .unwrap();
+/// Types the recording in `dir` with `params` and scores it; also returns the events.
+fn recognise(dir: &std::path::Path, params: RecognizerParams) -> (Run, Vec<KeyEvent>) {
+    let rig = stereotype_calib::read_rig(dir.join("rig.yaml")).unwrap();
+    let layout = stereotype_layout::Layout::load(dir.join("layout.json")).unwrap();
+    let mut src = RecordingSource::open(dir).unwrap();
+    let mut rec = Recognizer::new(&rig, src.size(), layout.clone(), params).unwrap();
     let mut frame = StereoFrame::default();
     let mut events = Vec::new();
     while src.next_frame(&mut frame).unwrap() {
@@ -51,13 +57,12 @@ fn run_clip(scenario: &str, seconds: f64) -> Run {
     for e in &events {
         text.apply(e, &layout);
     }
-    let truth = Truth::read(dir.path().join("truth.json")).unwrap();
+    let truth = Truth::read(dir.join("truth.json")).unwrap();
     let score = score(&events, text.text(), &truth, 80.0);
 
     // Registration against the true pose (truth.json is in the unrectified left camera).
     let t: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("truth.json")).unwrap())
-            .unwrap();
+        serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap()).unwrap();
     let k = &t["keyboard"]["cam_from_keyboard"];
     let r = Matrix3::from_fn(|i, j| k["R"][i][j].as_f64().unwrap());
     let tt = Vector3::from_fn(|i, _| k["t_mm"][i].as_f64().unwrap());
@@ -77,12 +82,13 @@ fn run_clip(scenario: &str, seconds: f64) -> Run {
         (ours - true_p).norm()
     })
     .fold(0.0, f64::max);
-    Run {
+    let run = Run {
         score,
         text: text.text().to_string(),
         truth: truth.text,
         corner_error_mm,
-    }
+    };
+    (run, events)
 }
 
 #[test]
@@ -126,5 +132,37 @@ fn numpad_is_registered() {
         r.corner_error_mm < 4.0,
         "corner error {} mm",
         r.corner_error_mm
+    );
+}
+
+/// `dim-light`: a quarter of the light with the exposure pushed, luma noise σ ≈ 4.4 grey levels,
+/// above [`ScoreSmoothing::Auto`]'s 3.8, so the default smooths the skin score from the first
+/// frame on (its events equal those of `On`). This code measured (2026-12-18) on these 3 s:
+/// 8 of 11 presses and 1 false press smoothed (F1 0.80), 6 and none without (F1 0.71); the
+/// assertion holds that smoothing finds more presses and scores a higher F1.
+#[test]
+fn noisy_light_is_smoothed() {
+    let dir = render("dim-light", 3.0);
+    let with = |smoothing| {
+        let mut p = RecognizerParams::default();
+        p.tips.smoothing = smoothing;
+        recognise(dir.path(), p)
+    };
+    let (auto, auto_events) = recognise(dir.path(), RecognizerParams::default());
+    let (on, on_events) = with(ScoreSmoothing::On);
+    let (off, _) = with(ScoreSmoothing::Off);
+    assert!(
+        auto_events == on_events,
+        "auto {:?} on {:?}",
+        auto.text,
+        on.text
+    );
+    let (a, o) = (&auto.score, &off.score);
+    assert!(
+        a.matched > o.matched && a.f1 > o.f1,
+        "smoothed {a:?} typed {:?}; not smoothed {o:?} typed {:?}; truth {:?}",
+        auto.text,
+        off.text,
+        auto.truth
     );
 }
