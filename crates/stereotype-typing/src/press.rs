@@ -111,7 +111,14 @@ pub struct Landing {
     /// Largest spread of the heights while still (mm; default 2.5, the jitter of a knuckle
     /// top in noise).
     pub spread_mm: f64,
-    /// Highest the finger may read while still (mm above the key tops; default 3).
+    /// Highest the finger may read while still (mm above the key tops; default 8). A press
+    /// whose pad is hidden reads its knuckle: +1…+3 mm on the main block at 400 mm, +5…+6 mm
+    /// on the numpad seen from 330 mm, where the view is steeper. Hovering fingers mostly read
+    /// 9 mm or more, and the stroke (a hover's height and more, within the window), the still
+    /// dwell and the rest-level guard keep the ones that read lower from landing: measured on
+    /// 32 simulated clips, 8 instead of 3 adds no false press and raises the mean F1 from
+    /// 0.838 to 0.884; 10 gives the same, 12 starts to lose presses
+    /// (docs/bench/2026-12-13-typing.md).
     pub max_height_mm: f64,
 }
 
@@ -121,7 +128,7 @@ impl Default for Landing {
             stroke_mm: 8.0,
             still_ms: 30.0,
             spread_mm: 2.5,
-            max_height_mm: 3.0,
+            max_height_mm: 8.0,
         }
     }
 }
@@ -864,7 +871,7 @@ mod tests {
         );
     }
 
-    /// What a landing is not: a descent of less than 8 mm, a dwell above +3 mm, a dwell that
+    /// What a landing is not: a descent of less than 8 mm, a dwell above +8 mm, a dwell that
     /// does not hold still, a thumb, and a finger that rests on the keys and lands back there.
     #[test]
     fn landings_that_are_not_presses() {
@@ -882,8 +889,8 @@ mod tests {
             "7 mm stroke"
         );
         assert!(
-            run(p, &dwell(14.0, 4.0, 0.3), "KeyK").is_empty(),
-            "dwell at +4"
+            run(p, &dwell(20.0, 9.0, 0.3), "KeyK").is_empty(),
+            "dwell at +9"
         );
         assert!(
             run(p, &dwell(12.0, 1.0, 1.5), "KeyK").is_empty(),
@@ -912,6 +919,37 @@ mod tests {
         rest.extend([3.0, 7.0, 10.5, 10.5, 7.0, 3.0]);
         rest.extend(std::iter::repeat_n(0.5, 20));
         assert!(run(p, &rest, "KeyK").is_empty(), "back to rest");
+    }
+
+    /// numpad, 2026-12-18 (sixth session): the right index finger presses `4` with its tip
+    /// hidden; the knuckle the pair sees comes down from +21 mm and dwells at +5.8 mm for five
+    /// frames (the real heights of that press). A landing at the default `max_height_mm`, none
+    /// at the main block's +3 mm.
+    #[test]
+    fn a_steep_press_seen_from_close_lands_higher() {
+        let h = [
+            9.10, 9.12, 11.71, 21.02, 16.83, 11.94, 9.19, 6.06, 5.82, 5.89, 5.74, 5.86, 8.45,
+            11.48, 14.19, 13.64, 11.77,
+        ];
+        let ev = run(PressParams::default(), &h, "Numpad4");
+        assert_eq!(
+            ev.iter()
+                .map(|e| (e.kind, e.code.as_str()))
+                .collect::<Vec<_>>(),
+            [
+                (EventKind::Press, "Numpad4"),
+                (EventKind::Release, "Numpad4")
+            ],
+            "{ev:?}"
+        );
+        let main_block = PressParams {
+            landing: Some(Landing {
+                max_height_mm: 3.0,
+                ..Landing::default()
+            }),
+            ..PressParams::default()
+        };
+        assert!(run(main_block, &h, "Numpad4").is_empty());
     }
 
     /// dim-light, 2026-12-18: the left middle finger presses `e` and holds it; for three

@@ -138,7 +138,7 @@ fn numpad_is_registered() {
 /// `dim-light`: a quarter of the light with the exposure pushed, luma noise σ ≈ 4.4 grey levels,
 /// above [`ScoreSmoothing::Auto`]'s 3.8, so the default smooths the skin score from the first
 /// frame on (its events equal those of `On`). This code measured (2026-12-18) on these 3 s:
-/// 8 of 11 presses and 1 false press smoothed (F1 0.80), 6 and none without (F1 0.71); the
+/// 9 of 11 presses and 1 false press smoothed (F1 0.86), 6 and none without (F1 0.71); the
 /// assertion holds that smoothing finds more presses and scores a higher F1.
 #[test]
 fn noisy_light_is_smoothed() {
