@@ -213,9 +213,10 @@ impl NoiseGate {
     }
 }
 
-/// Noise of `img`'s luma `(R + 2G + B) / 4` in grey levels (σ): the median absolute difference of horizontally adjacent
-/// luma values (every second row and pixel pair), which a textured but mostly flat scene — key
-/// caps, paper — leaves to the sensor, scaled to a standard deviation (`MAD / (0.6745·√2)`).
+/// Noise of `img`'s luma `(R + 2G + B) / 4` in grey levels (σ): the median absolute difference
+/// of horizontally adjacent luma values (every second row and pixel pair), which a textured but
+/// mostly flat scene — key caps, paper — leaves to the sensor, scaled to a standard deviation
+/// (`MAD / (0.6745·√2)`).
 fn luma_noise(img: &Image<Rgb8>) -> f64 {
     // Luma as R + 2G + B: four times the grey level.
     let luma = |p: Rgb8| i32::from(p[0]) + 2 * i32::from(p[1]) + i32::from(p[2]);
@@ -317,14 +318,6 @@ impl TipDetector {
     #[must_use]
     pub fn params(&self) -> &TipParams {
         &self.params
-    }
-
-    /// The image noise averaged over the frames seen so far (grey levels, σ; `None` before
-    /// the first frame or unless [`ScoreSmoothing::Auto`]), and whether the last frame's skin
-    /// score was smoothed.
-    #[must_use]
-    pub fn noise(&self) -> (Option<f64>, bool) {
-        (self.gate.avg, self.smooth)
     }
 
     /// The keyboard's footprint per ROI column: the rows `[y0, y1)` (ROI coordinates) between

@@ -3,11 +3,15 @@
 //!
 //! - `hamming_row`: AVX-512 `VPOPCNTQ` (8 census words per instruction) when the crate is built
 //!   with the `avx512` feature (AVX-512 intrinsics need Rust ≥ 1.89, above the workspace MSRV
-//!   1.85) and the CPU has AVX-512F + VPOPCNTDQ; otherwise the compiler's `POPCNT` loop (AVX2
-//!   has no vector popcount).
+//!   1.85) and the CPU has AVX-512F + VPOPCNTDQ; otherwise, for disparity counts that are
+//!   multiples of 32, AVX2 nibble-table popcounts (`hamming_row_avx2`; AVX2 has no vector
+//!   popcount), and the compiler's loop for the rest.
 //! - `wta_row`: the per-pixel winner (first minimum), the runner-up more than one disparity
 //!   away, and the right-image winners, in 16-lane `u16` AVX2 vectors with `_mm_minpos_epu16`
 //!   for the horizontal minimum.
+//! - `census_row`: byte compares and a byte transpose.
+//! - The fused row passes of the aggregation: `down_row` / `horizontal_bwd` with path costs in
+//!   16 `u16` lanes, `down_row8` / `horizontal_bwd8` in 32 `u8` lanes where P2 allows.
 
 use std::arch::x86_64::*;
 #[cfg(feature = "avx512")]
