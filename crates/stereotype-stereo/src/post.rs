@@ -58,6 +58,18 @@ pub fn lr_check_row(left: &mut [f32], right: &[i32], max_diff: u32) {
     }
 }
 
+/// Which right-image disparities the left–right check compares the left map with.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum RightDisparities {
+    /// The right image's own winner-take-all over every cost of the volume: exact, and one
+    /// compare-and-select per disparity and pixel.
+    #[default]
+    AllCosts,
+    /// For each right pixel, the integer disparity of the lowest-cost left winner that lands on
+    /// it (OpenCV's `validateDisparity`, what its `StereoBM` uses): one update per output pixel.
+    LeftWinners,
+}
+
 /// `(v.floor(), v.ceil())` as integers without libm calls, exact for finite `|v| < 2^23`
 /// (disparities are far smaller).
 #[inline]

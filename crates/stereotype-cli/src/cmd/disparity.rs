@@ -9,6 +9,7 @@ use stereotype_core::color::gray_from_rgb;
 use stereotype_core::colormap::{ColorRange, colorize_disparity};
 use stereotype_core::{Image, ImageView, ImageViewMut, Rgb8, io};
 use stereotype_stereo::output::{self, q_matrix};
+use stereotype_stereo::post::RightDisparities;
 use stereotype_stereo::{
     BlockMatchParams, BlockMatcher, CostKind, Prefilter, SgmMatcher, SgmParams, SgmPaths,
     StereoError,
@@ -41,6 +42,15 @@ pub enum PrefilterArg {
     Xsobel,
     /// Normalised response (9×9).
     Norm,
+}
+
+/// BM: the right disparities of the left–right check.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum LrRightArg {
+    /// The right image's own winner over every cost.
+    All,
+    /// The lowest-cost left winner landing on each right pixel (OpenCV's rule).
+    Winners,
 }
 
 /// The matcher flags shared by `disparity`, `eval stereo` and `bench stereo`. Defaults are
@@ -85,6 +95,9 @@ pub struct MatcherArgs {
     /// No left–right check.
     #[arg(long)]
     pub no_lr: bool,
+    /// BM: what the left–right check compares with.
+    #[arg(long, value_enum, default_value_t = LrRightArg::Winners)]
+    pub lr_right: LrRightArg,
     /// Largest speckle removed, px (0: off).
     #[arg(long, default_value_t = 100)]
     pub speckle_window: u32,
@@ -184,6 +197,10 @@ impl MatcherArgs {
             speckle_window_size: self.speckle_window,
             speckle_range_px: self.speckle_range.unwrap_or(0.125),
             lr_max_diff: (!self.no_lr).then_some(self.lr),
+            lr_right: match self.lr_right {
+                LrRightArg::All => RightDisparities::AllCosts,
+                LrRightArg::Winners => RightDisparities::LeftWinners,
+            },
             subpixel: !self.no_subpixel,
             match_left_border: !self.opencv_border,
         }

@@ -14,8 +14,9 @@ use std::arch::x86_64::*;
 
 use stereotype_core::{Image, ImageViewMut};
 
-use super::{Band, BlockMatchParams, Geometry};
+use super::{Band, BlockMatchParams, Geometry, Win};
 use crate::post;
+use crate::post::RightDisparities;
 
 /// One 16-lane chunk of `|l − r|` for `r` at `p` (16 bytes) and a broadcast `l`.
 ///
@@ -28,6 +29,18 @@ unsafe fn absdiff16(p: *const u8, l: __m256i) -> __m256i {
     let r = unsafe { _mm256_cvtepu8_epi16(_mm_loadu_si128(p.cast())) };
     _mm256_abs_epi16(_mm256_sub_epi16(r, l))
 }
+
+/// All-ones at 128..=130, zero elsewhere: the window `EXCLUDE[129 − bj ..]` over the disparity
+/// lanes masks out the winner `bj` and its two neighbours from the uniqueness test.
+#[repr(align(32))]
+struct Exclude([u16; 288]);
+static EXCLUDE: Exclude = {
+    let mut t = [0u16; 288];
+    t[128] = u16::MAX;
+    t[129] = u16::MAX;
+    t[130] = u16::MAX;
+    Exclude(t)
+};
 
 /// Horizontal minimum of 16 `u16` lanes (a safe `#[target_feature]` function, Rust ≥ 1.86 as
 /// the rest of the workspace's SIMD code; callable only from AVX2 code).
@@ -101,7 +114,7 @@ pub(crate) unsafe fn run_band_mem(
     b.rj.resize(w + 2 * pad, 0);
     b.rp.resize(w + 2 * pad, 0);
     b.rp2.resize(w + 2 * pad, 0);
-    b.rdisp.resize(w, i32::MIN);
+    b.lr_resize(w);
     let bh = out.height();
     for i in 0..bh {
         out.row_mut(i).fill(f32::NAN);
@@ -129,7 +142,7 @@ pub(crate) unsafe fn run_band_mem(
         }
     }
     let ur = p.uniqueness_ratio;
-    let lr = p.lr_max_diff;
+    let all_costs = p.lr_max_diff.is_some() && p.lr_right == RightDisparities::AllCosts;
     let ones = _mm256_set1_epi16(-1);
     let iota = _mm256_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
     for y in ylo..yhi {
@@ -143,8 +156,7 @@ pub(crate) unsafe fn run_band_mem(
             None
         };
         let row = out.row_mut(y - y0);
-        b.rcost.fill(u16::MAX);
-        b.rdisp.fill(i32::MIN);
+        b.lr_row_start(p);
         b.acc.fill(0);
         // Bounds, once per row: the right rows cover `rstart + ncols + nd − 1` bytes, the column
         // sums `ncols · nd` lanes, the accumulator `nd`, the right winners `xr0 + nd ≤ w + 2·pad`.
@@ -197,7 +209,7 @@ pub(crate) unsafe fn run_band_mem(
                 continue;
             }
             let x = g.x0 + c - half;
-            if lr.is_some() {
+            if all_costs {
                 let xr0 = (pad as i64 + x as i64 - (g.min_d + nd as i64 - 1)) as usize;
                 assert!(xr0 + nd <= b.rcost.len());
                 // SAFETY: `xr0 + nd ≤ rcost.len() = rj.len()` (asserted) and `16k + 15 < nd`.
@@ -229,8 +241,9 @@ pub(crate) unsafe fn run_band_mem(
             let acc = &b.acc[..];
             if jlo > 0 {
                 // Left border (`match_left_border`): the reference winner over `acc[jlo..]`.
-                if let Some(d) = super::wta(p, g, acc, jlo, hmin16(vmin)) {
-                    row[x] = d;
+                if let Some(win) = super::wta(p, g, acc, jlo, hmin16(vmin)) {
+                    row[x] = win.d;
+                    b.note_winner(x, win);
                 }
                 continue;
             }
@@ -291,15 +304,16 @@ pub(crate) unsafe fn run_band_mem(
                 );
             }
             row[x] = d;
+            b.note_winner(
+                x,
+                Win {
+                    d,
+                    k: (g.min_d + kk as i64) as i32,
+                    cost: mu,
+                },
+            );
         }
-        if let Some(maxdiff) = lr {
-            for xr in 0..w {
-                if b.rcost[pad + xr] != u16::MAX {
-                    b.rdisp[xr] = (g.min_d + (nd - 1 - b.rj[pad + xr] as usize) as i64) as i32;
-                }
-            }
-            post::lr_check_row(row, &b.rdisp, maxdiff);
-        }
+        b.lr_finish_row(p, g, row);
     }
 }
 
@@ -327,7 +341,7 @@ fn band_setup(
     b.rj.resize(w + 2 * pad, 0);
     b.rp.resize(w + 2 * pad, 0);
     b.rp2.resize(w + 2 * pad, 0);
-    b.rdisp.resize(w, i32::MIN);
+    b.lr_resize(w);
     for i in 0..out.height() {
         out.row_mut(i).fill(f32::NAN);
     }
@@ -383,7 +397,7 @@ unsafe fn run_band_reg<const N: usize>(
     let ncols = g.x1 - g.x0;
     let cap = p.prefilter_cap as u8;
     let ur = p.uniqueness_ratio;
-    let lr = p.lr_max_diff;
+    let all_costs = p.lr_max_diff.is_some() && p.lr_right == RightDisparities::AllCosts;
     let ones = _mm256_set1_epi16(-1);
     let iota = _mm256_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
     let mut spill = [0u16; 128];
@@ -398,8 +412,7 @@ unsafe fn run_band_reg<const N: usize>(
             None
         };
         let row = out.row_mut(y - y0);
-        b.rcost.fill(u16::MAX);
-        b.rdisp.fill(i32::MIN);
+        b.lr_row_start(p);
         assert!(rstart + ncols + nd - 1 <= b.rp.len() && b.rp.len() == b.rp2.len());
         assert!(b.colsum.len() == ncols * nd && b.tex.len() == ncols);
         assert!(l_add.len() == ncols && sub.is_none_or(|s| s.len() == ncols));
@@ -456,7 +469,7 @@ unsafe fn run_band_reg<const N: usize>(
                 continue;
             }
             let x = g.x0 + c - half;
-            if lr.is_some() {
+            if all_costs {
                 let xr0 = (pad as i64 + x as i64 - (g.min_d + nd as i64 - 1)) as usize;
                 assert!(xr0 + nd <= b.rcost.len());
                 // SAFETY: `xr0 + nd ≤ rcost.len() = rj.len()` (asserted) and `16k + 15 < nd`.
@@ -494,8 +507,9 @@ unsafe fn run_band_reg<const N: usize>(
                     // SAFETY: `16k + 15 < nd ≤ 128 = spill.len()`.
                     unsafe { _mm256_storeu_si256(spill.as_mut_ptr().add(16 * k).cast(), a) };
                 }
-                if let Some(d) = super::wta(p, g, &spill[..nd], jlo, minv) {
-                    row[x] = d;
+                if let Some(win) = super::wta(p, g, &spill[..nd], jlo, minv) {
+                    row[x] = win.d;
+                    b.note_winner(x, win);
                 }
                 continue;
             }
@@ -513,24 +527,20 @@ unsafe fn run_band_reg<const N: usize>(
             }
             let mu = u32::from(minv);
             if ur > 0 {
-                let th = _mm256_set1_epi16((mu + mu * ur / 100).min(65535) as u16 as i16);
-                let mut any = 0u32;
+                // The smallest sum outside `bj − 1 ..= bj + 1`: those three lanes are OR-ed to
+                // `u16::MAX` with a window of `EXCLUDE` (lane j reads `EXCLUDE[129 − bj + j]`,
+                // which is all-ones exactly for `j − bj ∈ {−1, 0, 1}`), so the minimum is
+                // `u16::MAX` when no other sum exists — the reference's "no second" case.
+                // `bj < nd ≤ 128`: the window `[129 − bj, 129 − bj + nd)` lies in `[2, 257)`.
+                let ex = &EXCLUDE.0[129 - bj..129 - bj + nd];
+                let mut m = ones;
                 for (k, &a) in acc.iter().enumerate() {
-                    // a ≤ th and a ≠ u16::MAX (the reference's "no second" sentinel).
-                    let le = _mm256_cmpeq_epi16(_mm256_min_epu16(a, th), a);
-                    let m = _mm256_andnot_si256(_mm256_cmpeq_epi16(a, ones), le);
-                    let mut bits = _mm256_movemask_epi8(m) as u32;
-                    let base = 16 * k;
-                    if base <= bj + 1 && bj < base + 17 {
-                        for e in [bj.wrapping_sub(1), bj, bj + 1] {
-                            if (base..base + 16).contains(&e) {
-                                bits &= !(3u32 << (2 * (e - base)));
-                            }
-                        }
-                    }
-                    any |= bits;
+                    // SAFETY: `16k + 15 < nd = ex.len()`.
+                    let e = unsafe { _mm256_loadu_si256(ex.as_ptr().add(16 * k).cast()) };
+                    m = _mm256_min_epu16(m, _mm256_or_si256(a, e));
                 }
-                if any != 0 {
+                let second = u32::from(hmin16(m));
+                if second != u32::from(u16::MAX) && second <= mu + mu * ur / 100 {
                     continue;
                 }
             }
@@ -548,14 +558,15 @@ unsafe fn run_band_reg<const N: usize>(
                 );
             }
             row[x] = d;
+            b.note_winner(
+                x,
+                Win {
+                    d,
+                    k: (g.min_d + kk as i64) as i32,
+                    cost: mu,
+                },
+            );
         }
-        if let Some(maxdiff) = lr {
-            for xr in 0..w {
-                if b.rcost[pad + xr] != u16::MAX {
-                    b.rdisp[xr] = (g.min_d + (nd - 1 - b.rj[pad + xr] as usize) as i64) as i32;
-                }
-            }
-            post::lr_check_row(row, &b.rdisp, maxdiff);
-        }
+        b.lr_finish_row(p, g, row);
     }
 }

@@ -18,7 +18,7 @@ use stereotype_core::{Image, ImageView, ImageViewMut};
 
 use crate::cpu::{self, Isa};
 use crate::error::{StereoError, invalid};
-use crate::post::{self, SpeckleScratch, first_eq};
+use crate::post::{self, RightDisparities, SpeckleScratch, first_eq};
 use kernels::{Acc, AccKernels};
 
 /// The image the SAD is computed on.
@@ -59,6 +59,10 @@ pub struct BlockMatchParams {
     pub speckle_range_px: f32,
     /// Left–right check tolerance, px; `None` disables (OpenCV `disp12MaxDiff = −1`).
     pub lr_max_diff: Option<u32>,
+    /// The right disparities the left–right check compares with (default
+    /// [`RightDisparities::LeftWinners`], OpenCV `StereoBM`'s rule; `AllCosts` is the exact
+    /// right-image winner, ≈ 20 % slower at 128 disparities).
+    pub lr_right: RightDisparities,
     /// Parabola sub-pixel refinement (OpenCV always refines).
     pub subpixel: bool,
     /// Also match the left border, `x < min_disparity + num_disparities − 1 + block_size/2`,
@@ -83,6 +87,7 @@ impl Default for BlockMatchParams {
             speckle_window_size: 0,
             speckle_range_px: 0.0,
             lr_max_diff: None,
+            lr_right: RightDisparities::LeftWinners,
             subpixel: true,
             match_left_border: false,
         }
@@ -170,6 +175,10 @@ pub(crate) struct Band<T> {
     idx: Vec<u16>,
     rj: Vec<u16>,
     rdisp: Vec<i32>,
+    /// [`RightDisparities::LeftWinners`]: the integer winner of each left pixel of the row
+    /// (`i32::MIN` = none) and the cost of the winner each right pixel holds in `rdisp`.
+    wdisp: Vec<i32>,
+    rwcost: Vec<u32>,
 }
 
 /// A block matcher: validated parameters plus scratch buffers reused from frame to frame.
@@ -517,7 +526,7 @@ fn run_band<T: AccKernels>(
     if b.idx.len() != nd {
         b.idx = (0..nd as u16).collect();
     }
-    b.rdisp.resize(w, i32::MIN);
+    b.lr_resize(w);
     let bh = out.height();
     for i in 0..bh {
         out.row_mut(i).fill(f32::NAN);
@@ -552,8 +561,7 @@ fn run_band<T: AccKernels>(
             add_row(b, y - half - 1, false);
         }
         let row = out.row_mut(y - y0);
-        b.rcost.fill(T::MAX);
-        b.rdisp.fill(i32::MIN);
+        b.lr_row_start(p);
         // Horizontal box: acc = Σ colsum over columns c−half..=c+half (c relative to x0).
         b.acc.fill(T::default());
         let mut tsum = 0u32;
@@ -583,7 +591,7 @@ fn run_band<T: AccKernels>(
             };
             let x = g.x0 + c;
             // Right-image winners over the contiguous right pixels x − max_d ..= x − min_d.
-            if p.lr_max_diff.is_some() {
+            if p.lr_max_diff.is_some() && p.lr_right == RightDisparities::AllCosts {
                 let xr0 = (pad as i64 + x as i64 - (g.min_d + nd as i64 - 1)) as usize;
                 T::right_update(
                     isa,
@@ -596,17 +604,103 @@ fn run_band<T: AccKernels>(
             if tsum < p.texture_threshold {
                 continue;
             }
-            if let Some(d) = wta_at(p, g, &b.acc, x, minv) {
-                row[x] = d;
+            if let Some(win) = wta_at(p, g, &b.acc, x, minv) {
+                row[x] = win.d;
+                b.note_winner(x, win);
             }
         }
-        if let Some(maxdiff) = p.lr_max_diff {
-            for xr in 0..w {
-                if b.rcost[pad + xr] != T::MAX {
-                    b.rdisp[xr] = (g.min_d + (nd - 1 - b.rj[pad + xr] as usize) as i64) as i32;
-                }
+        b.lr_finish_row(p, g, row);
+    }
+}
+
+/// A pixel's output: sub-pixel disparity `d`, integer winner `k` and its cost.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Win {
+    pub(crate) d: f32,
+    pub(crate) k: i32,
+    pub(crate) cost: u32,
+}
+
+impl<T: Acc> Band<T> {
+    /// Sizes the left–right buffers for rows `w` wide.
+    fn lr_resize(&mut self, w: usize) {
+        self.rdisp.resize(w, i32::MIN);
+        self.wdisp.resize(w, i32::MIN);
+        self.rwcost.resize(w, u32::MAX);
+    }
+
+    /// Clears the left–right bookkeeping before a row.
+    fn lr_row_start(&mut self, p: &BlockMatchParams) {
+        if p.lr_max_diff.is_none() {
+            return;
+        }
+        self.rdisp.fill(i32::MIN);
+        match p.lr_right {
+            RightDisparities::AllCosts => self.rcost.fill(T::MAX),
+            RightDisparities::LeftWinners => {
+                self.wdisp.fill(i32::MIN);
+                self.rwcost.fill(u32::MAX);
             }
-            post::lr_check_row(row, &b.rdisp, maxdiff);
+        }
+    }
+
+    /// Records the output of pixel `x` for [`RightDisparities::LeftWinners`]: it claims right
+    /// pixel `x − k` if its cost is below the holder's (the leftmost wins a tie, as `x` grows).
+    #[inline(always)]
+    fn note_winner(&mut self, x: usize, win: Win) {
+        self.wdisp[x] = win.k;
+        // A right pixel outside the row (none for this matcher's winners) wraps to an index
+        // `get_mut` rejects.
+        let xr = (x as i64 - i64::from(win.k)) as usize;
+        if let Some(c) = self.rwcost.get_mut(xr)
+            && win.cost < *c
+        {
+            *c = win.cost;
+            self.rdisp[xr] = win.k;
+        }
+    }
+
+    /// The left–right check of a finished row (nothing when it is off).
+    fn lr_finish_row(&mut self, p: &BlockMatchParams, g: &Geometry, row: &mut [f32]) {
+        let Some(maxdiff) = p.lr_max_diff else {
+            return;
+        };
+        match p.lr_right {
+            RightDisparities::AllCosts => {
+                let (nd, pad) = (g.nd, g.pad);
+                for (xr, r) in self.rdisp.iter_mut().enumerate() {
+                    if self.rcost[pad + xr] != T::MAX {
+                        *r = (g.min_d + (nd - 1 - self.rj[pad + xr] as usize) as i64) as i32;
+                    }
+                }
+                post::lr_check_row(row, &self.rdisp, maxdiff);
+            }
+            RightDisparities::LeftWinners => {
+                lr_check_winners(row, &self.wdisp, &self.rdisp, maxdiff);
+            }
+        }
+    }
+}
+
+/// [`post::lr_check_row`] for rows whose integer winners `k` are known: the floor and ceiling
+/// of a sub-pixel `d ∈ [k − ½, k + ½]` are `k − [d < k]` and `k + [d > k]`.
+fn lr_check_winners(row: &mut [f32], winner: &[i32], right: &[i32], max_diff: u32) {
+    let md = i64::from(max_diff);
+    let fails = |xr: i64, d: i64| -> bool {
+        right
+            .get(xr as usize)
+            .is_some_and(|&r| r != i32::MIN && (i64::from(r) - d).abs() > md)
+    };
+    for (x, (v, &k)) in row.iter_mut().zip(winner).enumerate() {
+        if k == i32::MIN {
+            continue;
+        }
+        let kf = k as f32;
+        let lo = i64::from(k) - i64::from(*v < kf);
+        let hi = i64::from(k) + i64::from(*v > kf);
+        let x = x as i64;
+        if fails(x - lo, lo) && fails(x - hi, hi) {
+            *v = f32::NAN;
         }
     }
 }
@@ -614,7 +708,7 @@ fn run_band<T: AccKernels>(
 /// The reference winner of pixel `x` from its box sums `acc` (`minv = min acc`): the left-border
 /// cut, the first minimum, the uniqueness test and parabola sub-pixel; `None` = no output.
 #[inline(always)]
-fn wta_at<T: Acc>(p: &BlockMatchParams, g: &Geometry, acc: &[T], x: usize, minv: T) -> Option<f32> {
+fn wta_at<T: Acc>(p: &BlockMatchParams, g: &Geometry, acc: &[T], x: usize, minv: T) -> Option<Win> {
     let nd = g.nd;
     // Left border: only disparities with the right window inside the image (j ≥ jlo).
     let kmax = x as i64 - g.half as i64 - g.min_d;
@@ -627,7 +721,7 @@ fn wta_at<T: Acc>(p: &BlockMatchParams, g: &Geometry, acc: &[T], x: usize, minv:
 
 /// [`wta_at`] after the left-border cut: the winner among `acc[jlo..]`.
 #[inline(always)]
-fn wta<T: Acc>(p: &BlockMatchParams, g: &Geometry, acc: &[T], jlo: usize, minv: T) -> Option<f32> {
+fn wta<T: Acc>(p: &BlockMatchParams, g: &Geometry, acc: &[T], jlo: usize, minv: T) -> Option<Win> {
     let nd = g.nd;
     let acc = &acc[jlo..];
     let minv = if jlo > 0 {
@@ -651,8 +745,8 @@ fn wta<T: Acc>(p: &BlockMatchParams, g: &Geometry, acc: &[T], jlo: usize, minv: 
             return None;
         }
     }
-    let k = nd - 1 - (bj + jlo);
-    let mut d = (g.min_d + k as i64) as f32;
+    let k = g.min_d + (nd - 1 - (bj + jlo)) as i64;
+    let mut d = k as f32;
     if p.subpixel && bj > 0 && bj + 1 < acc.len() {
         // Cost at d − 1 is j + 1; at d + 1 is j − 1.
         d += post::parabola_offset(
@@ -661,7 +755,11 @@ fn wta<T: Acc>(p: &BlockMatchParams, g: &Geometry, acc: &[T], jlo: usize, minv: 
             acc[bj - 1].to_u32() as f32,
         );
     }
-    Some(d)
+    Some(Win {
+        d,
+        k: k as i32,
+        cost: mu,
+    })
 }
 
 #[cfg(test)]

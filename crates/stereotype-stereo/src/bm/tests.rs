@@ -207,6 +207,7 @@ fn simd_band_is_bit_exact_on_random_images_and_parameters() {
             uniqueness_ratio: [15, 0, 5][case % 3],
             texture_threshold: [10, 0][case % 2],
             lr_max_diff: [Some(1), None, Some(0)][case % 3],
+            lr_right: [RightDisparities::LeftWinners, RightDisparities::AllCosts][case / 3],
             subpixel: case % 4 != 3,
             match_left_border: case % 2 == 0,
             speckle_window_size: 10,
@@ -222,6 +223,95 @@ fn simd_band_is_bit_exact_on_random_images_and_parameters() {
     }
 }
 
+/// `RightDisparities::LeftWinners` against its definition written out: integer winners and
+/// their SAD (summed here by loops over the window of the prefiltered images), each right pixel
+/// held by the cheapest left winner landing on it (the leftmost on a tie), then
+/// `post::lr_check_row` — with and without sub-pixel, on noise (many rejections) and a plane.
+#[test]
+fn left_winners_check_is_its_definition() {
+    use rand::RngExt;
+    let mut g = stereotype_testkit::rng(77);
+    for case in 0..4 {
+        let (w, h) = (90, 30);
+        let (l, r) = if case % 2 == 0 {
+            let mut n = || Image::<u8>::from_fn(w, h, |_, _| g.random());
+            (n(), n())
+        } else {
+            let (l, r, _) = slanted_pair(w, h, 9.0, 0.06, case);
+            (l, r)
+        };
+        let base = BlockMatchParams {
+            num_disparities: 16,
+            block_size: 5,
+            uniqueness_ratio: 5,
+            texture_threshold: 0,
+            lr_max_diff: None,
+            subpixel: case >= 2,
+            match_left_border: true,
+            ..Default::default()
+        };
+        let mut bm = BlockMatcher::new(BlockMatchParams {
+            subpixel: false,
+            ..base
+        })
+        .unwrap();
+        let ints = bm.compute_alloc(&l.view(), &r.view()).unwrap();
+        let (pl, pr) = (&bm.pf_l, &bm.pf_r);
+        let mut want = run(base, &l, &r);
+        for y in 2..h - 2 {
+            let sad = |x: usize, k: i32| -> u32 {
+                let mut s = 0;
+                for yy in y - 2..=y + 2 {
+                    for xx in x - 2..=x + 2 {
+                        let xr = xx as i32 - k;
+                        s += u32::from(
+                            pl.get(xx, yy)
+                                .unwrap()
+                                .abs_diff(*pr.get(xr as usize, yy).unwrap()),
+                        );
+                    }
+                }
+                s
+            };
+            let (mut right, mut held) = (vec![i32::MIN; w], vec![u32::MAX; w]);
+            for x in 0..w {
+                let v = *ints.get(x, y).unwrap();
+                if v.is_nan() {
+                    continue;
+                }
+                let k = v as i32;
+                let (c, xr) = (sad(x, k), (x as i32 - k) as usize);
+                if c < held[xr] {
+                    held[xr] = c;
+                    right[xr] = k;
+                }
+            }
+            let row: Vec<f32> = (0..w).map(|x| *want.get(x, y).unwrap()).collect();
+            let mut row = row;
+            post::lr_check_row(&mut row, &right, 1);
+            for (x, v) in row.into_iter().enumerate() {
+                *want.get_mut(x, y).unwrap() = v;
+            }
+        }
+        let got = run(
+            BlockMatchParams {
+                lr_max_diff: Some(1),
+                lr_right: RightDisparities::LeftWinners,
+                ..base
+            },
+            &l,
+            &r,
+        );
+        let removed = bits(&run(base, &l, &r))
+            .iter()
+            .zip(bits(&got))
+            .filter(|&(a, b)| *a != b)
+            .count();
+        assert_eq!(bits(&got), bits(&want), "case {case}");
+        assert!(removed > 0, "case {case}: the check removed nothing");
+    }
+}
+
 #[test]
 fn simd_band_is_bit_exact_on_middlebury() -> Result<(), Box<dyn std::error::Error>> {
     let Some(dir) = stereotype_testkit::data_dir("stereo/middlebury2003/teddy")? else {
@@ -229,11 +319,16 @@ fn simd_band_is_bit_exact_on_middlebury() -> Result<(), Box<dyn std::error::Erro
     };
     let l = stereotype_core::io::read_gray8(dir.join("left.png"))?;
     let r = stereotype_core::io::read_gray8(dir.join("right.png"))?;
-    for (nd, block, lr) in [(64, 15, Some(1)), (128, 9, None)] {
+    for (nd, block, lr, rule) in [
+        (64, 15, Some(1), RightDisparities::LeftWinners),
+        (64, 15, Some(1), RightDisparities::AllCosts),
+        (128, 9, None, RightDisparities::LeftWinners),
+    ] {
         let p = BlockMatchParams {
             num_disparities: nd,
             block_size: block,
             lr_max_diff: lr,
+            lr_right: rule,
             speckle_window_size: 100,
             speckle_range_px: 0.125,
             ..Default::default()
@@ -275,6 +370,7 @@ fn simd_band_variants_and_threads_match_reference() {
             uniqueness_ratio: [15, 0, 10][case % 3],
             texture_threshold: [10, 0][case % 2],
             lr_max_diff: [Some(1), Some(0), None][case % 3],
+            lr_right: [RightDisparities::LeftWinners, RightDisparities::AllCosts][case % 2],
             subpixel: case % 4 != 2,
             match_left_border: case % 2 == 1,
             speckle_window_size: 30,
