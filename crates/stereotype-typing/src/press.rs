@@ -120,6 +120,15 @@ pub struct Landing {
     /// 0.838 to 0.884; 10 gives the same, 12 starts to lose presses
     /// (docs/bench/2026-12-13-typing.md).
     pub max_height_mm: f64,
+    /// Shift of a landing's contact point toward the typist (layout `+v`, mm; default 10)
+    /// before the key lookup. The point seen is the top of a steep finger, not its pad, and
+    /// the pad lies toward the typist of it: measured on 20 simulated landings, the seen point
+    /// fell 6 mm (main block at 400 mm, 3 landings) and 14 mm (numpad at 300 mm, 17) short of
+    /// the key's centre on that axis; 10 mm puts 19 of the 20 inside their key (half a key is
+    /// 9.5 mm) where none shifted put 6 there (docs/bench/2026-12-13-typing.md). A landing
+    /// whose dwell reads at or below the key tops, and a press seen below them, is not
+    /// shifted: its contact point is the pad's.
+    pub pad_offset_mm: f64,
 }
 
 impl Default for Landing {
@@ -129,6 +138,7 @@ impl Default for Landing {
             still_ms: 30.0,
             spread_mm: 2.5,
             max_height_mm: 8.0,
+            pad_offset_mm: 10.0,
         }
     }
 }
@@ -247,6 +257,9 @@ impl PressParams {
             }
             if !(l.max_height_mm.is_finite() && l.max_height_mm.abs() < 20.0) {
                 return bad("landing max_height_mm", l.max_height_mm, "|value| < 20 mm");
+            }
+            if !(l.pad_offset_mm.abs() < 30.0) {
+                return bad("landing pad_offset_mm", l.pad_offset_mm, "|value| < 30 mm");
             }
         }
         if !(self.lookup.max_distance_mm >= 0.0 && self.lookup.max_distance_mm.is_finite()) {
@@ -673,7 +686,15 @@ impl PressDetector {
             _ if confirmed => (None, confidence),
             _ => return,
         };
-        let pos = st.contact_pos.unwrap_or(s.pos_mm);
+        // A landing that dwells above the key tops is seen at a knuckle: its pad lies toward
+        // the typist.
+        let mut pos = st.contact_pos.unwrap_or(s.pos_mm);
+        if let Some(l) = landed
+            && !confirmed
+            && st.still.0 > 0.0
+        {
+            pos[1] += l.pad_offset_mm;
+        }
         let Some(key) = p.lookup.key(layout, s.finger, pos) else {
             return;
         };
@@ -756,6 +777,12 @@ mod tests {
     fn run(params: PressParams, heights: &[f64], code: &str) -> Vec<KeyEvent> {
         let layout = Layout::builtin("ansi-104").unwrap();
         let (u, v) = layout.key(code).unwrap().center();
+        run_at(params, heights, [u, v])
+    }
+
+    /// The left index finger at `pos_mm` (built-in ANSI layout) through `heights` at 60 fps.
+    fn run_at(params: PressParams, heights: &[f64], [u, v]: [f64; 2]) -> Vec<KeyEvent> {
+        let layout = Layout::builtin("ansi-104").unwrap();
         let finger = Finger::new(Hand::Left, 2);
         let mut det = PressDetector::new(params).unwrap();
         let mut out = Vec::new();
@@ -921,27 +948,44 @@ mod tests {
         assert!(run(p, &rest, "KeyK").is_empty(), "back to rest");
     }
 
-    /// numpad, 2026-12-18 (sixth session): the right index finger presses `4` with its tip
+    /// numpad, 2026-12-18 (sixth session): the right index finger presses `1` with its tip
     /// hidden; the knuckle the pair sees comes down from +21 mm and dwells at +5.8 mm for five
-    /// frames (the real heights of that press). A landing at the default `max_height_mm`, none
-    /// at the main block's +3 mm.
+    /// frames, seen at (9.6, 50.6) mm from the numpad's corner — inside `4`, 6.6 mm short of
+    /// the edge of `1` (the real heights and position of that press). A landing at the default
+    /// `max_height_mm`, none at the main block's +3 mm; looked up 10 mm toward the typist it
+    /// is `1`, unshifted it would be `4`. The same position pressed below the key tops is `4`:
+    /// a press seen at depth is its pad.
     #[test]
     fn a_steep_press_seen_from_close_lands_higher() {
         let h = [
             9.10, 9.12, 11.71, 21.02, 16.83, 11.94, 9.19, 6.06, 5.82, 5.89, 5.74, 5.86, 8.45,
             11.48, 14.19, 13.64, 11.77,
         ];
-        let ev = run(PressParams::default(), &h, "Numpad4");
-        assert_eq!(
+        let layout = Layout::builtin("ansi-104").unwrap();
+        // (9.6, 50.6) from the numpad's corner is 3.0 mm below the centre of `4`.
+        let (u4, v4) = layout.key("Numpad4").unwrap().center();
+        let pos = [u4 + 0.1, v4 + 3.0];
+        let codes = |ev: &[KeyEvent]| {
             ev.iter()
-                .map(|e| (e.kind, e.code.as_str()))
-                .collect::<Vec<_>>(),
-            [
-                (EventKind::Press, "Numpad4"),
-                (EventKind::Release, "Numpad4")
-            ],
-            "{ev:?}"
-        );
+                .map(|e| (e.kind, e.code.clone()))
+                .collect::<Vec<_>>()
+        };
+        let pr = |c: &str| {
+            vec![
+                (EventKind::Press, c.to_string()),
+                (EventKind::Release, c.to_string()),
+            ]
+        };
+        let ev = run_at(PressParams::default(), &h, pos);
+        assert_eq!(codes(&ev), pr("Numpad1"), "{ev:?}");
+        let unshifted = PressParams {
+            landing: Some(Landing {
+                pad_offset_mm: 0.0,
+                ..Landing::default()
+            }),
+            ..PressParams::default()
+        };
+        assert_eq!(codes(&run_at(unshifted, &h, pos)), pr("Numpad4"));
         let main_block = PressParams {
             landing: Some(Landing {
                 max_height_mm: 3.0,
@@ -949,7 +993,12 @@ mod tests {
             }),
             ..PressParams::default()
         };
-        assert!(run(main_block, &h, "Numpad4").is_empty());
+        assert!(run_at(main_block, &h, pos).is_empty());
+        let deep: Vec<f64> = h.iter().map(|&x| x - 12.0).collect();
+        assert_eq!(
+            codes(&run_at(PressParams::default(), &deep, pos)),
+            pr("Numpad4")
+        );
     }
 
     /// dim-light, 2026-12-18: the left middle finger presses `e` and holds it; for three
