@@ -24,8 +24,13 @@ pub struct TrackParams {
     pub max_age_frames: usize,
     /// Cost of leaving a tip unassigned (mm-equivalent).
     pub skip_cost_mm: f64,
-    /// Penalty for fingers 2–5 out of left-to-right order (mm-equivalent).
+    /// Penalty for fingers 2–5 out of left-to-right order, and for a thumb farther from the
+    /// typist than a finger of its hand (mm-equivalent).
     pub order_penalty_mm: f64,
+    /// How far a thumb may lie beyond (farther from the typist than) a finger of its hand
+    /// before that costs [`Self::order_penalty_mm`] (mm, layout `v`); the default −5 asks a
+    /// thumb to lie at least 5 mm nearer the typist than each finger seen with it.
+    pub thumb_margin_mm: f64,
 }
 
 impl Default for TrackParams {
@@ -36,6 +41,7 @@ impl Default for TrackParams {
             max_age_frames: 30,
             skip_cost_mm: 45.0,
             order_penalty_mm: 25.0,
+            thumb_margin_mm: -5.0,
         }
     }
 }
@@ -59,6 +65,13 @@ impl TrackParams {
                     expected: "a finite value > 0 mm",
                 });
             }
+        }
+        if !(self.thumb_margin_mm.is_finite() && self.thumb_margin_mm.abs() < 50.0) {
+            return Err(TypingError::InvalidParam {
+                name: "thumb_margin_mm",
+                got: self.thumb_margin_mm.to_string(),
+                expected: "a finite value in (-50, 50) mm",
+            });
         }
         Ok(())
     }
@@ -189,6 +202,14 @@ impl FingerTracker {
             for a in 0..k {
                 for b in 0..k {
                     let (da, db) = (choice[a], choice[b]);
+                    if da == 1 && db >= 2 {
+                        // The thumb rests on the row nearest the typist: a thumb farther
+                        // from the typist than a finger of its hand is that finger.
+                        let (va, vb) = (tips[group[a]].pos_mm[1], tips[group[b]].pos_mm[1]);
+                        if va < vb - p.thumb_margin_mm {
+                            cost += p.order_penalty_mm;
+                        }
+                    }
                     if da < 2 || db < 2 || da >= db {
                         continue;
                     }
@@ -309,5 +330,56 @@ mod tests {
         let c = tr.update(2, &one);
         assert_eq!(c[Finger::new(Hand::Right, 2).index()], Some(0));
         assert_eq!(c.iter().filter(|x| x.is_some()).count(), 1);
+    }
+
+    #[test]
+    fn a_tip_that_climbs_above_the_fingers_is_not_the_thumb() {
+        // The right thumb's tip is seen under the space bar and then climbs, 8 mm a frame,
+        // to `I` while the index, ring and little fingers rest on `J`, `L`, `;` (the middle
+        // finger unseen): a thumb cannot reach the top letter row past its resting fingers,
+        // so the tip that got there is the middle finger. Without the rule (a margin no
+        // tip exceeds) the track's continuity keeps it the thumb.
+        let layout = Layout::builtin("ansi-104").unwrap();
+        let centre = |code: &str| {
+            let (u, v) = layout.key(code).unwrap().center();
+            [u, v]
+        };
+        let (i, space) = (centre("KeyI"), centre("Space"));
+        assert!(space[1] > i[1] + 50.0, "layout v grows toward the typist");
+        let rest = [centre("KeyJ"), centre("KeyL"), centre("Semicolon")];
+        let label = |params: TrackParams| {
+            let mut tr = FingerTracker::new(params, &layout).unwrap();
+            let start = [i[0], space[1]];
+            let steps = ((start[1] - i[1]) / 8.0).ceil() as usize;
+            let mut last = [None; 10];
+            for f in 0..=steps {
+                let v = (start[1] - 8.0 * f as f64).max(i[1]);
+                let mut tips: Vec<Tip> = rest.iter().map(|p| tip(p[0], p[1])).collect();
+                tips.push(tip(i[0], v));
+                last = tr.update(f, &tips);
+            }
+            last
+        };
+        let r1 = Finger::new(Hand::Right, 1).index();
+        let r3 = Finger::new(Hand::Right, 3).index();
+        let with_rule = label(TrackParams::default());
+        assert_eq!(with_rule[r3], Some(3), "{with_rule:?}");
+        assert_eq!(with_rule[r1], None, "{with_rule:?}");
+        let without = label(TrackParams {
+            thumb_margin_mm: 49.0,
+            ..TrackParams::default()
+        });
+        assert_eq!(without[r1], Some(3), "{without:?}");
+    }
+
+    #[test]
+    fn thumb_margin_is_validated() {
+        for bad in [f64::NAN, 50.0, -80.0] {
+            let p = TrackParams {
+                thumb_margin_mm: bad,
+                ..TrackParams::default()
+            };
+            assert!(p.validate().is_err(), "{bad}");
+        }
     }
 }
