@@ -115,6 +115,15 @@ impl HandModel {
         DIGITS[d].len.iter().sum::<f64>() * self.scale
     }
 
+    /// Distance from the knuckle to the tip of digit `d` fully curled (the nearest target
+    /// [`solve_chain`] reaches).
+    #[must_use]
+    pub fn curled_reach(&self, d: usize) -> f64 {
+        let len = DIGITS[d].len.map(|l| l * self.scale);
+        let (x, z) = chain_extent(len, T_MAX);
+        x.hypot(z)
+    }
+
     /// Poses the hand: palm origin at `palm` (between the index and middle knuckles) and each
     /// digit's tip aimed at `targets[d]` (exact when reachable).
     #[must_use]
@@ -167,6 +176,22 @@ impl HandModel {
     }
 }
 
+/// The most a finger's middle joint flexes (rad).
+const T_MAX: f64 = 1.75;
+
+/// Where a chain of `len` ends relative to its base, along and across its first segment, with
+/// the middle joint flexed by `t` and the distal one by ⅔ of that more (0, θ, θ + ⅔θ).
+fn chain_extent(len: [f64; 3], t: f64) -> (f64, f64) {
+    let a = [0.0, t, t * 5.0 / 3.0];
+    let mut x = 0.0;
+    let mut z = 0.0;
+    for i in 0..3 {
+        x += len[i] * a[i].cos();
+        z += len[i] * a[i].sin();
+    }
+    (x, z)
+}
+
 /// Places a 3-segment chain from `base` so its tip reaches `target` (or points at it, fully
 /// stretched or fully curled, when out of reach). Returns the four joint positions.
 #[must_use]
@@ -180,22 +205,11 @@ pub fn solve_chain(base: V3, target: V3, len: [f64; 3]) -> [V3; 4] {
     };
     let down = v3(0.0, 0.0, 1.0);
     let dist = rho.hypot(dvec.z);
-    // Segment angles relative to the first: 0, θ, θ + ⅔θ.
-    let chain = |t: f64| {
-        let a = [0.0, t, t * 5.0 / 3.0];
-        let mut x = 0.0;
-        let mut z = 0.0;
-        for i in 0..3 {
-            x += len[i] * a[i].cos();
-            z += len[i] * a[i].sin();
-        }
-        (x, z)
-    };
+    let chain = |t: f64| chain_extent(len, t);
     let reach = |t: f64| {
         let (x, z) = chain(t);
         x.hypot(z)
     };
-    const T_MAX: f64 = 1.75;
     let theta = if dist >= reach(0.0) {
         0.0
     } else if dist <= reach(T_MAX) {

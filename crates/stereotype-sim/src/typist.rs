@@ -196,7 +196,9 @@ impl Plan {
          -> Press {
             let key = &layout.keys()[ki];
             let fi = f.index();
-            let tc = tc.max(free_at[fi] + tm.desc);
+            // The finger leaves its previous key only once that key is released, and takes
+            // at least half a move's time to get over the next one.
+            let tc = tc.max(free_at[fi] + tm.desc + 0.5 * tm.mv);
             let r = models[usize::from(f.hand == Hand::Right)].tip_radius(usize::from(f.digit - 1));
             let (cu, cv) = key.center();
             let jitter = (key.rect.w.min(key.rect.h) * 0.12).min(3.0);
@@ -213,9 +215,13 @@ impl Plan {
             let tr_lift = tr + tm.lift;
             let tr_rest = tr_lift + tm.ret;
             let tr_ = &mut tracks[fi];
-            // Merge with the previous stroke of this finger if it has not returned yet.
+            // Merge with the previous stroke of this finger if it has not returned yet (its
+            // lift and return go; its press and release stay).
             let start = tc - tm.desc - tm.mv;
-            while tr_.last().is_some_and(|k| k.t > start - 0.01) {
+            while tr_
+                .last()
+                .is_some_and(|k| k.t > start - 0.01 && k.t > free_at[fi])
+            {
                 tr_.pop();
             }
             if tr_.is_empty() || tr_.last().is_some_and(|k| k.a < 0.5) {
@@ -506,17 +512,59 @@ impl Plan {
             }
             let (extra, _) = sample(&self.palm_tracks[hi], t);
             off = off + extra;
-            let palm = self.home_palm[hi] + off;
+            let m = &self.models[hi];
+            let mut palm = self.home_palm[hi] + off;
             let mut targets = [V3::default(); 5];
             for (d, tg) in targets.iter_mut().enumerate() {
                 let (dv, a) = disp[hi * 5 + d];
                 *tg = self.rest[hi * 5 + d] + dv + off * (1.0 - a);
             }
-            self.models[hi].pose(palm, &targets)
+            // A far key (Backspace for the little finger) is out of the finger's reach from
+            // where the palm follows to: the hand slides on toward it until the finger reaches
+            // with a little bend left. Moving the palm by `s` moves a digit's base by `s` and
+            // its target by `s·(1 − a)`, so the gap closes by `a·s`; the shift is zero at the
+            // edge of reach, so poses stay continuous in time.
+            for d in 0..5 {
+                let a = disp[hi * 5 + d].1;
+                if a < 0.05 {
+                    continue;
+                }
+                let gap = targets[d] - m.base(palm, d);
+                let (rho, dz) = (gap.x.hypot(gap.y), gap.z);
+                let dist = rho.hypot(dz);
+                let (near, far) = (
+                    m.curled_reach(d) / REACH_FRACTION,
+                    REACH_FRACTION * m.reach(d),
+                );
+                // Too far: slide toward the target; too near (the thumb under a palm that
+                // still follows another finger): slide away, until the distance is `far` or
+                // `near`.
+                let want = if dist > far {
+                    far
+                } else if dist < near {
+                    near
+                } else {
+                    continue;
+                };
+                if dz.abs() >= want || rho < 1e-9 {
+                    continue;
+                }
+                let need = rho - (want * want - dz * dz).sqrt();
+                let shift = v3(gap.x / rho, gap.y / rho, 0.0) * (need / a);
+                palm = palm + shift;
+                for (e, tg) in targets.iter_mut().enumerate() {
+                    *tg = *tg + shift * (1.0 - disp[hi * 5 + e].1);
+                }
+            }
+            m.pose(palm, &targets)
         };
         [pose(0), pose(1)]
     }
 }
+
+/// The fraction of a digit's length it stretches to at most before the palm slides after it
+/// (and the factor by which it keeps away from its fully curled reach).
+const REACH_FRACTION: f64 = 0.96;
 
 fn m_side(h: Hand) -> f64 {
     match h {
@@ -588,6 +636,15 @@ mod tests {
         (Plan::new(&sc, &l, 7).unwrap(), l)
     }
 
+    /// The middle of `pr`'s hold, and the pressing fingertip's centre and radius then.
+    fn mid_hold_tip(p: &Plan, pr: &Press) -> (f64, V3, f64) {
+        let tm = 0.5 * (pr.t_bottom + pr.t_release_start);
+        let hands = p.hands(tm);
+        let hi = usize::from(pr.finger.hand == Hand::Right);
+        let d = usize::from(pr.finger.digit - 1);
+        (tm, hands[hi].joints[d][3], hands[hi].tip_radius[d])
+    }
+
     /// Shift chords use the opposite pinky and span the key; the typed text is the input.
     #[test]
     fn shift_chords_and_text() {
@@ -614,18 +671,55 @@ mod tests {
         assert!(p.presses.iter().any(|x| x.code == "Backspace"));
     }
 
+    /// Every planned press is one the hands perform: mid-hold the pressing fingertip sits at
+    /// the bottom of the key's travel on that key, to 1e-6 mm — for far keys (Backspace, the
+    /// digits, `=` for the little finger), for a finger pressing twice in a row (the
+    /// numpad's `7` then `1`, "ll", "ed"), and with typos corrected by Backspace.
+    #[test]
+    fn every_press_is_performed_on_its_key() {
+        let cases = [
+            (
+                "ansi-104",
+                "Sphinx of black quartz, judge my vow = 1+2-3 [0] 9\\ all deeded",
+                0.3,
+            ),
+            ("numpad", "3.14159+2.71828-1.41421*7/0", 0.0),
+        ];
+        for (name, text, rate) in cases {
+            let mut sc = Scenario::default();
+            sc.typist.text = text.into();
+            sc.typist.backspace_rate = rate;
+            sc.typist.wpm = 90.0;
+            if name == "numpad" {
+                sc.typist.space_thumb = "right".into();
+            }
+            let l = Layout::builtin(name).unwrap();
+            let p = Plan::new(&sc, &l, 11).unwrap();
+            assert_eq!(p.text, text);
+            assert!(rate == 0.0 || p.presses.iter().any(|x| x.code == "Backspace"));
+            for pr in &p.presses {
+                let (tm, tip, r) = mid_hold_tip(&p, pr);
+                let k = l.key_at(tip.x, tip.y).map(|k| k.code.as_str());
+                assert!(
+                    (tip.z - (4.0 - r)).abs() < 1e-6 && k == Some(pr.code.as_str()),
+                    "{name}: {} by {} at {tm:.3} s: tip {:.2} {:.2} {:.3} over {k:?}",
+                    pr.code,
+                    pr.finger,
+                    tip.x,
+                    tip.y,
+                    tip.z + r,
+                );
+            }
+        }
+    }
+
     /// During a press the fingertip pad follows the key top: at bottom-out the tip centre is
     /// `travel − r` below the key-top plane, to 1e-6 mm (the IK is exact for reachable targets).
     #[test]
     fn pad_follows_the_key() {
         let (p, l) = plan("fj", 0.0);
         for pr in &p.presses {
-            let tm = 0.5 * (pr.t_bottom + pr.t_release_start);
-            let hands = p.hands(tm);
-            let hi = usize::from(pr.finger.hand == Hand::Right);
-            let d = usize::from(pr.finger.digit - 1);
-            let tip = hands[hi].joints[d][3];
-            let r = hands[hi].tip_radius[d];
+            let (tm, tip, r) = mid_hold_tip(&p, pr);
             assert!((tip.z - (4.0 - r)).abs() < 1e-6, "{} {}", pr.code, tip.z);
             assert!((p.key_depth(pr.key_index, tm) - 4.0).abs() < 1e-12);
             let k = l.key_at(tip.x, tip.y).unwrap();

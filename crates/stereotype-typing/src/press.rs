@@ -81,6 +81,12 @@ pub struct PressParams {
     /// one before it (ms; default 20): two samples at 60 fps, one at 30. A key stays down for
     /// 100 ms or more; a misread tip dips for one frame.
     pub confirm_ms: f64,
+    /// A key let up by one finger is not pressed by another within this time (ms; default
+    /// 50: three frames at 60 fps). A different finger pressing the key just released is the
+    /// releasing finger's tip under another name (the tracker swapped two neighbours in the
+    /// middle of the press); a real second press of a key comes from the same finger, ~100 ms
+    /// or more later.
+    pub handover_ms: f64,
     /// Presses seen as a stroke that lands and stays (see [`Landing`]); `None` turns the rule
     /// off.
     pub landing: Option<Landing>,
@@ -156,6 +162,7 @@ impl Default for PressParams {
             stroke_window_ms: 400.0,
             rest_relative: true,
             confirm_ms: 20.0,
+            handover_ms: 50.0,
             landing: Some(Landing::default()),
             lookup: KeyLookup::default(),
         }
@@ -238,6 +245,9 @@ impl PressParams {
         if !(self.confirm_ms >= 0.0 && self.confirm_ms <= 500.0) {
             return bad("confirm_ms", self.confirm_ms, "0 ≤ value ≤ 500 ms");
         }
+        if !(self.handover_ms >= 0.0 && self.handover_ms <= 500.0) {
+            return bad("handover_ms", self.handover_ms, "0 ≤ value ≤ 500 ms");
+        }
         if !(self.stroke_window_ms > 0.0 && self.stroke_window_ms <= 5000.0) {
             return bad(
                 "stroke_window_ms",
@@ -258,7 +268,7 @@ impl PressParams {
             if !(l.max_height_mm.is_finite() && l.max_height_mm.abs() < 20.0) {
                 return bad("landing max_height_mm", l.max_height_mm, "|value| < 20 mm");
             }
-            if !(l.pad_offset_mm.abs() < 30.0) {
+            if !(l.pad_offset_mm.is_finite() && l.pad_offset_mm.abs() < 30.0) {
                 return bad("landing pad_offset_mm", l.pad_offset_mm, "|value| < 30 mm");
             }
         }
@@ -354,6 +364,11 @@ struct FingerState {
     /// The current run of samples within [`Landing::spread_mm`]: lowest, highest, and the
     /// time it covers (ms).
     still: (f64, f64, f64),
+    /// The key this finger last let up and when (ms).
+    released: Option<(usize, f64)>,
+    /// Set when a press was refused as a handover: no press until the finger rises past
+    /// the release level (it is the other finger's press, held on).
+    needs_lift: bool,
     /// Whether a landing may fire: cleared by any press, set again once the finger rises
     /// above [`Landing::max_height_mm`] + [`Landing::spread_mm`] (one stroke, one press).
     landing_armed: bool,
@@ -536,6 +551,7 @@ impl PressDetector {
         out: &mut Vec<KeyEvent>,
     ) {
         let mut seen = [false; 10];
+        let first = out.len();
         for s in samples
             .iter()
             .filter(|s| s.valid && s.height_mm.is_finite())
@@ -555,6 +571,7 @@ impl PressDetector {
             st.contact_pos = None;
             if st.missing > self.params.max_missing_frames {
                 if let Some(held) = st.held.take() {
+                    st.released = Some((held.code_index, t_ms));
                     let finger = stereotype_layout::Finger::ALL[i];
                     out.push(event(
                         layout,
@@ -568,6 +585,12 @@ impl PressDetector {
                 }
             }
         }
+        // Within one frame, releases go first. A release is seen later after the fact than a
+        // press (the pad must rise past `release_depth_mm`, or a lost finger stay lost for
+        // `max_missing_frames`; measured on fast-typist: 0–3 frames against 0–1), so a key
+        // seen up in the frame another is seen down most likely came up first: "Sp" lets
+        // Shift go before `p` goes down.
+        out[first..].sort_by_key(|e| e.kind != EventKind::Release);
     }
 
     fn step(
@@ -616,6 +639,7 @@ impl PressDetector {
             };
             if released {
                 st.held = None;
+                st.released = Some((held.code_index, t_ms));
                 st.contact_pos = None;
                 out.push(event(
                     layout,
@@ -628,6 +652,18 @@ impl PressDetector {
                 ));
             }
             return;
+        }
+        if st.needs_lift {
+            let up = match p.keyboard {
+                KeyboardKind::Mechanical {
+                    release_depth_mm, ..
+                } => h > -release_depth_mm,
+                KeyboardKind::Printed { release_mm, .. } => h > release_mm,
+            };
+            if !up {
+                return;
+            }
+            st.needs_lift = false;
         }
         // How far below its rest a press must go (mechanical keys, a finger resting low).
         let press_depth = match p.keyboard {
@@ -710,6 +746,19 @@ impl PressDetector {
         {
             return;
         }
+        // Nor go down again at once under another finger: that is the same tip handed over,
+        // and this finger holds that press on until it rises.
+        if self.fingers.iter().enumerate().any(|(j, f)| {
+            j != i
+                && f.released
+                    .is_some_and(|(k, t)| k == code_index && t_ms - t <= p.handover_ms)
+        }) {
+            let st = &mut self.fingers[i];
+            st.needs_lift = true;
+            st.below_ms = 0.0;
+            st.landing_armed = false;
+            return;
+        }
         let cand = Candidate {
             finger: s.finger,
             frame,
@@ -781,19 +830,30 @@ mod tests {
     }
 
     /// The left index finger at `pos_mm` (built-in ANSI layout) through `heights` at 60 fps.
+    /// The centre of `code` on `layout`.
+    fn centre(layout: &Layout, code: &str) -> [f64; 2] {
+        let (u, v) = layout.key(code).unwrap().center();
+        [u, v]
+    }
+
+    /// A valid sample of `finger` at `pos_mm`, `h` above the key tops.
+    fn sample(finger: Finger, pos_mm: [f64; 2], h: f64) -> TipSample {
+        TipSample {
+            finger,
+            pos_mm,
+            height_mm: h,
+            left_px: [f64::NAN; 2],
+            valid: true,
+        }
+    }
+
     fn run_at(params: PressParams, heights: &[f64], [u, v]: [f64; 2]) -> Vec<KeyEvent> {
         let layout = Layout::builtin("ansi-104").unwrap();
         let finger = Finger::new(Hand::Left, 2);
         let mut det = PressDetector::new(params).unwrap();
         let mut out = Vec::new();
         for (i, &h) in heights.iter().enumerate() {
-            let s = TipSample {
-                finger,
-                pos_mm: [u, v],
-                height_mm: h,
-                left_px: [f64::NAN; 2],
-                valid: true,
-            };
+            let s = sample(finger, [u, v], h);
             det.update(i, i as f64 * 1000.0 / 60.0, &[s], &layout, &mut out);
         }
         out
@@ -815,6 +875,92 @@ mod tests {
             (EventKind::Press, 6, "KeyG")
         );
         assert_eq!((ev[1].kind, ev[1].frame), (EventKind::Release, 9));
+    }
+
+    #[test]
+    fn a_release_goes_before_a_press_of_the_same_frame() {
+        // The right index finger lets `J` up in frame 9 (the stroke of the test above); the
+        // left index finger's `G` is confirmed in that frame too. The release comes first,
+        // although the left hand's finger is stepped first.
+        let layout = Layout::builtin("ansi-104").unwrap();
+        let up = [
+            20.0, 10.0, 2.0, 0.0, -1.0, -3.0, -4.0, -3.9, -1.0, -0.2, 5.0,
+        ];
+        let down = [
+            20.0, 20.0, 20.0, 20.0, 20.0, 20.0, 10.0, 2.0, -3.0, -4.0, -4.0,
+        ];
+        let mut det = PressDetector::new(PressParams::default()).unwrap();
+        let mut out = Vec::new();
+        for (i, (&hu, &hd)) in up.iter().zip(&down).enumerate() {
+            let s = [
+                sample(Finger::new(Hand::Left, 2), centre(&layout, "KeyG"), hd),
+                sample(Finger::new(Hand::Right, 2), centre(&layout, "KeyJ"), hu),
+            ];
+            det.update(i, i as f64 * 1000.0 / 60.0, &s, &layout, &mut out);
+        }
+        let at9: Vec<_> = out
+            .iter()
+            .filter(|e| e.frame == 9)
+            .map(|e| (e.kind, e.code.as_str()))
+            .collect();
+        assert_eq!(
+            at9,
+            [(EventKind::Release, "KeyJ"), (EventKind::Press, "KeyG")],
+            "{out:?}"
+        );
+    }
+
+    #[test]
+    fn a_key_handed_over_to_a_neighbour_is_one_press() {
+        // The right ring finger presses `P`; at frame 7 the tracker swaps it with the little
+        // finger (which hovered over `;`): the ring finger's name goes to a tip that is up,
+        // the little finger's to the tip still holding `P` down to frame 20. One press.
+        let layout = Layout::builtin("ansi-104").unwrap();
+        let at = |code| centre(&layout, code);
+        let pressing = [
+            20.0, 10.0, 2.0, 0.0, -1.0, -3.0, -4.0, -4.0, -4.0, -4.0, -4.0, -4.0, -4.0, -4.0, -4.0,
+            -4.0, -4.0, -4.0, -4.0, -4.0, -4.0, -1.0, 3.0, 10.0,
+        ];
+        let (ring, little) = (Finger::new(Hand::Right, 4), Finger::new(Hand::Right, 5));
+        let (r4, r5) = (ring.to_string(), little.to_string());
+        let run = |params: PressParams| {
+            let mut det = PressDetector::new(params).unwrap();
+            let mut out = Vec::new();
+            for (i, &h) in pressing.iter().enumerate() {
+                let s = if i < 7 {
+                    [
+                        sample(ring, at("KeyP"), h),
+                        sample(little, at("Semicolon"), 12.0),
+                    ]
+                } else {
+                    [
+                        sample(ring, at("KeyO"), 12.0),
+                        sample(little, at("KeyP"), h),
+                    ]
+                };
+                det.update(i, i as f64 * 1000.0 / 60.0, &s, &layout, &mut out);
+            }
+            out.iter()
+                .map(|e| (e.kind, e.code.clone(), e.finger.clone(), e.frame))
+                .collect::<Vec<_>>()
+        };
+        let ev = run(PressParams::default());
+        assert_eq!(
+            ev,
+            [
+                (EventKind::Press, "KeyP".to_string(), r4.clone(), 6),
+                (EventKind::Release, "KeyP".to_string(), r4, 7),
+            ]
+        );
+        // Without the rule the little finger presses `P` again at once.
+        let without = run(PressParams {
+            handover_ms: 0.0,
+            ..PressParams::default()
+        });
+        assert!(
+            without.iter().any(|e| e.0 == EventKind::Press && e.2 == r5),
+            "{without:?}"
+        );
     }
 
     #[test]
