@@ -1259,6 +1259,22 @@ mod tests {
             })
         ));
         assert!(PressDetector::new(p).is_err());
+        for bad in [f64::NAN, -1.0, 501.0] {
+            let p = PressParams {
+                handover_ms: bad,
+                ..PressParams::default()
+            };
+            assert!(
+                matches!(
+                    p.validate(),
+                    Err(TypingError::InvalidParam {
+                        name: "handover_ms",
+                        ..
+                    })
+                ),
+                "{bad}"
+            );
+        }
     }
 
     struct Veto;
