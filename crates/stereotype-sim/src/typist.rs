@@ -520,10 +520,13 @@ impl Plan {
                 *tg = self.rest[hi * 5 + d] + dv + off * (1.0 - a);
             }
             // A far key (Backspace for the little finger) is out of the finger's reach from
-            // where the palm follows to: the hand slides on toward it until the finger reaches
-            // with a little bend left. Moving the palm by `s` moves a digit's base by `s` and
-            // its target by `s·(1 − a)`, so the gap closes by `a·s`; the shift is zero at the
-            // edge of reach, so poses stay continuous in time.
+            // where the palm follows to: the hand slides on toward it by the finger's deficit.
+            // Moving the palm by `s` moves a digit's base by `s` and its target by
+            // `s·(1 − a)`, so the gap closes by `a·s`: exactly once the finger is on its way
+            // down (`a = 1` from above the key to its release), partly while it is still
+            // moving over (the finger stretches toward the rest). The shift is zero at the
+            // edge of reach and grows with the deficit, so the hand moves as smoothly as the
+            // finger does.
             for d in 0..5 {
                 let a = disp[hi * 5 + d].1;
                 if a < 0.05 {
@@ -550,7 +553,7 @@ impl Plan {
                     continue;
                 }
                 let need = rho - (want * want - dz * dz).sqrt();
-                let shift = v3(gap.x / rho, gap.y / rho, 0.0) * (need / a);
+                let shift = v3(gap.x / rho, gap.y / rho, 0.0) * need;
                 palm = palm + shift;
                 for (e, tg) in targets.iter_mut().enumerate() {
                     *tg = *tg + shift * (1.0 - disp[hi * 5 + e].1);
