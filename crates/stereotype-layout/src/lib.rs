@@ -286,21 +286,20 @@ impl Layout {
     }
 
     /// The key that types `c`, and whether Shift is needed (`'A'` → (`KeyA`, true)). Main-block
-    /// keys win over the keypad.
+    /// keys win over the keypad, shifted or not (`'+'` is Shift + `=` where there is a main
+    /// block, the keypad's `+` on a keypad); among them an unshifted key wins.
     #[must_use]
     pub fn key_for_char(&self, c: char) -> Option<(&Key, bool)> {
-        let pick = |shift: bool| {
-            let mut m: Vec<&Key> = self
-                .keys
-                .iter()
-                .filter(|k| k.text(shift) == Some(c) && (!shift || k.text(false) != Some(c)))
-                .collect();
-            m.sort_by_key(|k| k.code.starts_with("Numpad"));
-            m.first().copied()
+        let pick = |keypad: bool, shift: bool| {
+            self.keys.iter().find(|k| {
+                k.code.starts_with("Numpad") == keypad
+                    && k.text(shift) == Some(c)
+                    && (!shift || k.text(false) != Some(c))
+            })
         };
-        pick(false)
-            .map(|k| (k, false))
-            .or_else(|| pick(true).map(|k| (k, true)))
+        [(false, false), (false, true), (true, false), (true, true)]
+            .into_iter()
+            .find_map(|(keypad, shift)| pick(keypad, shift).map(|k| (k, shift)))
     }
 
     /// The bounding box of all keys (`u`, `v` of the top-left corner, width, height).

@@ -119,6 +119,14 @@ fn text_lookup_finds_shift_and_keys() {
     assert_eq!((k.code.as_str(), s), ("Slash", true));
     assert_eq!(l.key_for_char(' ').unwrap().0.code, "Space");
     assert!(l.key_for_char('é').is_none());
+    // The main block wins over the keypad even when it needs Shift; a keypad types its own.
+    let (k, s) = l.key_for_char('+').unwrap();
+    assert_eq!((k.code.as_str(), s), ("Equal", true));
+    let (k, s) = l.key_for_char('*').unwrap();
+    assert_eq!((k.code.as_str(), s), ("Digit8", true));
+    let pad = Layout::builtin("numpad").unwrap();
+    let (k, s) = pad.key_for_char('+').unwrap();
+    assert_eq!((k.code.as_str(), s), ("NumpadAdd", false));
     // Point look-up: a gap between blocks is no key, and the nearest key is reported.
     let (u, v) = (15.1 * UNIT_MM, 3.0 * UNIT_MM);
     assert!(l.key_at(u, v).is_none());
