@@ -63,10 +63,11 @@ pub fn lr_check_row(left: &mut [f32], right: &[i32], max_diff: u32) {
 pub enum RightDisparities {
     /// The right image's own winner-take-all over every cost of the volume: exact, and one
     /// compare-and-select per disparity and pixel.
-    #[default]
     AllCosts,
     /// For each right pixel, the integer disparity of the lowest-cost left winner that lands on
     /// it (OpenCV's `validateDisparity`, what its `StereoBM` uses): one update per output pixel.
+    /// The default, as in [`crate::bm::BlockMatchParams`].
+    #[default]
     LeftWinners,
 }
 

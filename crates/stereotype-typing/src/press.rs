@@ -60,6 +60,18 @@ pub enum KeyboardKind {
     },
 }
 
+impl KeyboardKind {
+    /// Whether a pad at height `h` is above this keyboard's release level.
+    fn is_up(self, h: f64) -> bool {
+        match self {
+            KeyboardKind::Mechanical {
+                release_depth_mm, ..
+            } => h > -release_depth_mm,
+            KeyboardKind::Printed { release_mm, .. } => h > release_mm,
+        }
+    }
+}
+
 /// Parameters of [`PressDetector`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PressParams {
@@ -627,15 +639,9 @@ impl PressDetector {
             st.contact_pos = None;
         }
         if let Some(held) = st.held {
-            let released = match (held.release_above, p.keyboard) {
-                (Some(above), _) => h > above,
-                (
-                    None,
-                    KeyboardKind::Mechanical {
-                        release_depth_mm, ..
-                    },
-                ) => h > -release_depth_mm,
-                (None, KeyboardKind::Printed { release_mm, .. }) => h > release_mm,
+            let released = match held.release_above {
+                Some(above) => h > above,
+                None => p.keyboard.is_up(h),
             };
             if released {
                 st.held = None;
@@ -654,13 +660,7 @@ impl PressDetector {
             return;
         }
         if st.needs_lift {
-            let up = match p.keyboard {
-                KeyboardKind::Mechanical {
-                    release_depth_mm, ..
-                } => h > -release_depth_mm,
-                KeyboardKind::Printed { release_mm, .. } => h > release_mm,
-            };
-            if !up {
+            if !p.keyboard.is_up(h) {
                 return;
             }
             st.needs_lift = false;

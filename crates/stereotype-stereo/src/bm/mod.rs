@@ -61,7 +61,7 @@ pub struct BlockMatchParams {
     pub lr_max_diff: Option<u32>,
     /// The right disparities the left–right check compares with (default
     /// [`RightDisparities::LeftWinners`], OpenCV `StereoBM`'s rule; `AllCosts` is the exact
-    /// right-image winner, ≈ 20 % slower at 128 disparities).
+    /// right-image winner, one more vector compare-and-select per disparity and pixel).
     pub lr_right: RightDisparities,
     /// Parabola sub-pixel refinement (OpenCV always refines).
     pub subpixel: bool,
@@ -175,9 +175,8 @@ pub(crate) struct Band<T> {
     idx: Vec<u16>,
     rj: Vec<u16>,
     rdisp: Vec<i32>,
-    /// [`RightDisparities::LeftWinners`]: the integer winner of each left pixel of the row
-    /// (`i32::MIN` = none) and the cost of the winner each right pixel holds in `rdisp`.
-    wdisp: Vec<i32>,
+    /// [`RightDisparities::LeftWinners`]: the cost of the left winner each right pixel holds
+    /// in `rdisp`.
     rwcost: Vec<u32>,
 }
 
@@ -625,7 +624,6 @@ impl<T: Acc> Band<T> {
     /// Sizes the left–right buffers for rows `w` wide.
     fn lr_resize(&mut self, w: usize) {
         self.rdisp.resize(w, i32::MIN);
-        self.wdisp.resize(w, i32::MIN);
         self.rwcost.resize(w, u32::MAX);
     }
 
@@ -637,10 +635,7 @@ impl<T: Acc> Band<T> {
         self.rdisp.fill(i32::MIN);
         match p.lr_right {
             RightDisparities::AllCosts => self.rcost.fill(T::MAX),
-            RightDisparities::LeftWinners => {
-                self.wdisp.fill(i32::MIN);
-                self.rwcost.fill(u32::MAX);
-            }
+            RightDisparities::LeftWinners => self.rwcost.fill(u32::MAX),
         }
     }
 
@@ -648,7 +643,6 @@ impl<T: Acc> Band<T> {
     /// pixel `x − k` if its cost is below the holder's (the leftmost wins a tie, as `x` grows).
     #[inline(always)]
     fn note_winner(&mut self, x: usize, win: Win) {
-        self.wdisp[x] = win.k;
         // A right pixel outside the row (none for this matcher's winners) wraps to an index
         // `get_mut` rejects.
         let xr = (x as i64 - i64::from(win.k)) as usize;
@@ -665,43 +659,15 @@ impl<T: Acc> Band<T> {
         let Some(maxdiff) = p.lr_max_diff else {
             return;
         };
-        match p.lr_right {
-            RightDisparities::AllCosts => {
-                let (nd, pad) = (g.nd, g.pad);
-                for (xr, r) in self.rdisp.iter_mut().enumerate() {
-                    if self.rcost[pad + xr] != T::MAX {
-                        *r = (g.min_d + (nd - 1 - self.rj[pad + xr] as usize) as i64) as i32;
-                    }
+        if p.lr_right == RightDisparities::AllCosts {
+            let (nd, pad) = (g.nd, g.pad);
+            for (xr, r) in self.rdisp.iter_mut().enumerate() {
+                if self.rcost[pad + xr] != T::MAX {
+                    *r = (g.min_d + (nd - 1 - self.rj[pad + xr] as usize) as i64) as i32;
                 }
-                post::lr_check_row(row, &self.rdisp, maxdiff);
-            }
-            RightDisparities::LeftWinners => {
-                lr_check_winners(row, &self.wdisp, &self.rdisp, maxdiff);
             }
         }
-    }
-}
-
-/// [`post::lr_check_row`] for rows whose integer winners `k` are known: the floor and ceiling
-/// of a sub-pixel `d ∈ [k − ½, k + ½]` are `k − [d < k]` and `k + [d > k]`.
-fn lr_check_winners(row: &mut [f32], winner: &[i32], right: &[i32], max_diff: u32) {
-    let md = i64::from(max_diff);
-    let fails = |xr: i64, d: i64| -> bool {
-        right
-            .get(xr as usize)
-            .is_some_and(|&r| r != i32::MIN && (i64::from(r) - d).abs() > md)
-    };
-    for (x, (v, &k)) in row.iter_mut().zip(winner).enumerate() {
-        if k == i32::MIN {
-            continue;
-        }
-        let kf = k as f32;
-        let lo = i64::from(k) - i64::from(*v < kf);
-        let hi = i64::from(k) + i64::from(*v > kf);
-        let x = x as i64;
-        if fails(x - lo, lo) && fails(x - hi, hi) {
-            *v = f32::NAN;
-        }
+        post::lr_check_row(row, &self.rdisp, maxdiff);
     }
 }
 
