@@ -6,7 +6,8 @@
 //! The cost of putting a tip on a finger is its distance to where that finger is predicted
 //! (constant velocity from its track, or, for a finger not seen for a while, its touch-typing
 //! home key), plus a penalty when two of the fingers 2–5 come out in the wrong left-to-right
-//! order. Fingers without a tip are simply unobserved this frame.
+//! order, plus a weak pull toward each finger's touch-typing home beyond one key's reach.
+//! Fingers without a tip are simply unobserved this frame.
 
 use stereotype_layout::{Finger, Hand, Layout, home_code};
 
@@ -31,6 +32,19 @@ pub struct TrackParams {
     /// before that costs [`Self::order_penalty_mm`] (mm, layout `v`); the default −5 asks a
     /// thumb to lie at least 5 mm nearer the typist than each finger seen with it.
     pub thumb_margin_mm: f64,
+    /// Cost per mm that a tip lies farther than [`Self::home_radius_mm`] from the home key of
+    /// the finger it is given (mm-equivalent per mm; default 0.6, 0 turns it off). A hand that
+    /// jumps back toward home in one frame (a little finger letting go of Shift) can fit its
+    /// tracks as well shifted by one finger as unshifted — the four fingers are evenly spaced
+    /// — and the shifted labels then last as long as the hand stays; this weak pull toward the
+    /// touch-typing columns settles such a tie for the labels that sit on their own columns.
+    /// Measured on 42 simulated clips: wrong finger labels 4.9 → 3.4 % of the tips, mean F1
+    /// +0.000…+0.021 on each of four clip sets, false presses 5.7 → 3.4 per 100 keys
+    /// (docs/bench/2026-12-13-typing.md).
+    pub home_weight: f64,
+    /// Distance from its home key within which a finger's tip costs nothing (mm; default 20,
+    /// about one key pitch: a reach to a neighbouring key is free).
+    pub home_radius_mm: f64,
 }
 
 impl Default for TrackParams {
@@ -42,6 +56,8 @@ impl Default for TrackParams {
             skip_cost_mm: 45.0,
             order_penalty_mm: 25.0,
             thumb_margin_mm: -5.0,
+            home_weight: 0.6,
+            home_radius_mm: 20.0,
         }
     }
 }
@@ -71,6 +87,20 @@ impl TrackParams {
                 name: "thumb_margin_mm",
                 got: self.thumb_margin_mm.to_string(),
                 expected: "a finite value in (-50, 50) mm",
+            });
+        }
+        if !(self.home_weight.is_finite() && (0.0..10.0).contains(&self.home_weight)) {
+            return Err(TypingError::InvalidParam {
+                name: "home_weight",
+                got: self.home_weight.to_string(),
+                expected: "a finite value in [0, 10)",
+            });
+        }
+        if !(self.home_radius_mm.is_finite() && self.home_radius_mm >= 0.0) {
+            return Err(TypingError::InvalidParam {
+                name: "home_radius_mm",
+                got: self.home_radius_mm.to_string(),
+                expected: "a finite value ≥ 0 mm",
             });
         }
         Ok(())
@@ -192,6 +222,9 @@ impl FingerTracker {
                         cost += d;
                     }
                     None => cost += p.skip_cost_mm * 0.9,
+                }
+                if let Some(hm) = self.home[base + ch - 1] {
+                    cost += p.home_weight * (dist(pos, hm) - p.home_radius_mm).max(0.0);
                 }
             }
             if !cost.is_finite() {
@@ -365,11 +398,60 @@ mod tests {
         let with_rule = label(TrackParams::default());
         assert_eq!(with_rule[r3], Some(3), "{with_rule:?}");
         assert_eq!(with_rule[r1], None, "{with_rule:?}");
+        // The home pull (the thumb's home is on the space bar) would also keep the thumb off
+        // `I`: without it too the thumb takes the tip.
         let without = label(TrackParams {
             thumb_margin_mm: 49.0,
+            home_weight: 0.0,
             ..TrackParams::default()
         });
         assert_eq!(without[r1], Some(3), "{without:?}");
+    }
+
+    #[test]
+    fn a_tip_far_from_a_thumbs_half_of_the_space_bar_is_the_other_thumb() {
+        // Both hands rest on their home keys. The right thumb rests 22 mm left of its home on
+        // the space bar (toward the middle) for five frames and is then lost under the palm,
+        // while the left thumb's tip shows 38 mm left of the right thumb's home: 17 mm from
+        // where the right thumb was, 21.5 mm from the left thumb's home. By the tracks alone
+        // the tip continues the right thumb; with the pull toward the homes (18 mm beyond the
+        // right thumb's 20 mm cost 0.6 each) it is the left thumb, on whose half it lies.
+        let layout = Layout::builtin("ansi-104").unwrap();
+        let probe = FingerTracker::new(TrackParams::default(), &layout).unwrap();
+        let (l1, r1) = (
+            Finger::new(Hand::Left, 1).index(),
+            Finger::new(Hand::Right, 1).index(),
+        );
+        let (hl, hr) = (probe.home[l1].unwrap(), probe.home[r1].unwrap());
+        // The thumbs' homes: a quarter of the 119 mm bar either side of its centre.
+        assert!((hr[0] - hl[0] - 59.5).abs() < 0.1 && (hr[1] - hl[1]).abs() < 1e-9);
+        let fingers: Vec<Tip> = Finger::ALL
+            .iter()
+            .filter(|f| !f.is_thumb())
+            .map(|f| {
+                let h = probe.home[f.index()].unwrap();
+                tip(h[0], h[1])
+            })
+            .collect();
+        let label = |params: TrackParams| {
+            let mut tr = FingerTracker::new(params, &layout).unwrap();
+            let mut tips = fingers.clone();
+            tips.push(tip(hr[0] - 22.0, hr[1] - 5.0));
+            for f in 0..5 {
+                tr.update(f, &tips);
+            }
+            let mut tips = fingers.clone();
+            tips.push(tip(hr[0] - 38.0, hr[1]));
+            let a = tr.update(5, &tips);
+            (a[l1], a[r1])
+        };
+        let thumb = Some(fingers.len());
+        assert_eq!(label(TrackParams::default()), (thumb, None));
+        let without = label(TrackParams {
+            home_weight: 0.0,
+            ..TrackParams::default()
+        });
+        assert_eq!(without, (None, thumb), "the test must need the home pull");
     }
 
     #[test]
@@ -381,5 +463,29 @@ mod tests {
             };
             assert!(p.validate().is_err(), "{bad}");
         }
+    }
+
+    #[test]
+    fn home_pull_is_validated() {
+        for bad in [f64::NAN, -0.1, 10.0, f64::INFINITY] {
+            let p = TrackParams {
+                home_weight: bad,
+                ..TrackParams::default()
+            };
+            assert!(p.validate().is_err(), "home_weight {bad}");
+        }
+        for bad in [f64::NAN, -1.0, f64::INFINITY] {
+            let p = TrackParams {
+                home_radius_mm: bad,
+                ..TrackParams::default()
+            };
+            assert!(p.validate().is_err(), "home_radius_mm {bad}");
+        }
+        let off = TrackParams {
+            home_weight: 0.0,
+            home_radius_mm: 0.0,
+            ..TrackParams::default()
+        };
+        assert!(off.validate().is_ok());
     }
 }

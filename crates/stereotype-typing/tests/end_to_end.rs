@@ -137,9 +137,11 @@ fn numpad_is_registered() {
 
 /// `dim-light`: a quarter of the light with the exposure pushed, luma noise σ ≈ 4.4 grey levels,
 /// above [`ScoreSmoothing::Auto`]'s 3.8, so the default smooths the skin score from the first
-/// frame on (its events equal those of `On`). This code measured (2026-12-18) on these 3 s:
-/// 9 of 11 presses and 1 false press smoothed (F1 0.86), 6 and none without (F1 0.71); the
-/// assertion holds that smoothing finds more presses and scores a higher F1.
+/// frame on (its events equal those of `On`). Measured on these 3 s: at first (2026-12-18) 9
+/// of 11 presses and 1 false press smoothed (F1 0.86), 6 and none without (F1 0.71); since the
+/// tracker's pull toward the home keys, 10 and none smoothed (F1 0.95), 10 and 1 false (a
+/// doubled Space) without (F1 0.91). The assertion holds that smoothing finds at least as many
+/// presses and scores a higher F1.
 #[test]
 fn noisy_light_is_smoothed() {
     let dir = render("dim-light", 3.0);
@@ -159,7 +161,7 @@ fn noisy_light_is_smoothed() {
     );
     let (a, o) = (&auto.score, &off.score);
     assert!(
-        a.matched > o.matched && a.f1 > o.f1,
+        a.matched >= o.matched && a.f1 > o.f1,
         "smoothed {a:?} typed {:?}; not smoothed {o:?} typed {:?}; truth {:?}",
         auto.text,
         off.text,
