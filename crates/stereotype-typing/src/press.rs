@@ -26,7 +26,9 @@
 //! A finger can also press without ever reading below the key tops: when it presses steeply,
 //! the silhouette's top is a knuckle that stays a few millimetres up. [`Landing`] catches
 //! those by the shape of the stroke — a long descent that ends in a dwell, low and still.
-//! And a key that is down cannot go down again under another finger's name.
+//! A thumb, seen from its side, reads its pad and its flank by turns; [`ThumbPress`] judges
+//! it on the median of three heights. And a key that is down cannot go down again under
+//! another finger's name.
 
 use stereotype_core::{ImageView, Rgb8};
 use stereotype_layout::{Finger, Layout};
@@ -102,6 +104,9 @@ pub struct PressParams {
     /// Presses seen as a stroke that lands and stays (see [`Landing`]); `None` turns the rule
     /// off.
     pub landing: Option<Landing>,
+    /// Thumb presses on a keyboard with travel judged on the median of three heights (see
+    /// [`ThumbPress`]); `None` turns the rule off.
+    pub thumb: Option<ThumbPress>,
     /// Contact point → key.
     pub lookup: KeyLookup,
 }
@@ -149,6 +154,40 @@ pub struct Landing {
     pub pad_offset_mm: f64,
 }
 
+/// A third way a press shows, for thumbs on a keyboard with travel: the median of the thumb's
+/// last three heights comes down a long way to just below the key tops.
+///
+/// The camera sees a thumb from its side, and the top of its silhouette jumps from frame to
+/// frame between the pad's edge and the thumb's flank: a Space press reads −4, 0, −4, 0 mm
+/// (simulated clips, true −4 mm throughout), so no two samples in a row are below the press
+/// depth, or it reads the key-top level (−1…0 mm) all the way down. The median of three follows
+/// the press and not the jumps, and a thumb that comes down from a hover by more than a
+/// hover's height to the key tops is pressing: a resting thumb does not come down, and like
+/// every press this one must go below where the thumb rests when that is lower.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ThumbPress {
+    /// The median must go below this height (mm; default −0.5), or this much below the thumb's
+    /// rest level when that is below the key tops.
+    pub level_mm: f64,
+    /// Descent of the median within [`PressParams::stroke_window_ms`] (mm; default 8, a
+    /// hover's height: thumbs hover at 10 mm or more).
+    pub stroke_mm: f64,
+    /// The press is released when the median rises above this height (mm; default 1.0, with
+    /// the rest level added as for `level_mm`); the next needs the median above
+    /// `level_mm + stroke_mm / 2` first (one stroke, one press).
+    pub release_mm: f64,
+}
+
+impl Default for ThumbPress {
+    fn default() -> Self {
+        Self {
+            level_mm: -0.5,
+            stroke_mm: 8.0,
+            release_mm: 1.0,
+        }
+    }
+}
+
 impl Default for Landing {
     fn default() -> Self {
         Self {
@@ -176,6 +215,7 @@ impl Default for PressParams {
             confirm_ms: 20.0,
             handover_ms: 50.0,
             landing: Some(Landing::default()),
+            thumb: Some(ThumbPress::default()),
             lookup: KeyLookup::default(),
         }
     }
@@ -266,6 +306,17 @@ impl PressParams {
                 self.stroke_window_ms,
                 "0 < value ≤ 5000 ms",
             );
+        }
+        if let Some(t) = self.thumb {
+            if !(t.level_mm.is_finite() && t.level_mm.abs() < 10.0) {
+                return bad("thumb level_mm", t.level_mm, "|value| < 10 mm");
+            }
+            if !(t.stroke_mm.is_finite() && t.stroke_mm > 0.0) {
+                return bad("thumb stroke_mm", t.stroke_mm, "a finite value > 0 mm");
+            }
+            if !(t.release_mm > t.level_mm && t.release_mm < 20.0) {
+                return bad("thumb release_mm", t.release_mm, "level_mm < value < 20 mm");
+            }
         }
         if let Some(l) = self.landing {
             if !(l.stroke_mm.is_finite() && l.stroke_mm > 0.0) {
@@ -359,6 +410,9 @@ struct Held {
     /// [`Landing::spread_mm`]) for a press by [`Landing`]; `None`: the keyboard's release
     /// level.
     release_above: Option<f64>,
+    /// Whether `release_above` is compared with the median of the last three heights (a
+    /// [`ThumbPress`]) rather than the newest.
+    by_median: bool,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -384,6 +438,9 @@ struct FingerState {
     /// Whether a landing may fire: cleared by any press, set again once the finger rises
     /// above [`Landing::max_height_mm`] + [`Landing::spread_mm`] (one stroke, one press).
     landing_armed: bool,
+    /// Whether a [`ThumbPress`] may fire: cleared by any press, set again once the median
+    /// rises above `level_mm + stroke_mm / 2`.
+    thumb_armed: bool,
 }
 
 /// Samples a finger must sit still for its rest level to be taken (0.33 s at 60 fps).
@@ -460,9 +517,26 @@ impl FingerState {
     /// How far the newest sample lies below the highest 3-sample median within `window_ms`
     /// (the median, so a one-frame spike of a misread tip is no peak to come down from).
     fn stroke(&self, window_ms: f64) -> f64 {
+        match self.history[..self.len].last() {
+            Some(&(_, h1)) => self.peak(window_ms) - h1,
+            None => 0.0,
+        }
+    }
+    /// The median of the last three heights (of fewer when there are fewer; NaN without any).
+    fn median3(&self) -> f64 {
+        match self.history[..self.len] {
+            [.., (_, a), (_, b), (_, c)] => a.max(b).min(a.min(b).max(c)),
+            [(_, a), (_, b)] => 0.5 * (a + b),
+            [(_, a)] => a,
+            [] => f64::NAN,
+        }
+    }
+    /// The highest 3-sample median within `window_ms` of the newest sample (see
+    /// [`FingerState::stroke`]).
+    fn peak(&self, window_ms: f64) -> f64 {
         let hist = &self.history[..self.len];
-        let Some(&(t1, h1)) = hist.last() else {
-            return 0.0;
+        let Some(&(t1, _)) = hist.last() else {
+            return f64::NEG_INFINITY;
         };
         let peak = hist
             .windows(3)
@@ -472,7 +546,7 @@ impl FingerState {
                 a.max(b).min(a.min(b).max(c))
             })
             .fold(f64::NEG_INFINITY, f64::max);
-        let peak = if peak.is_finite() {
+        if peak.is_finite() {
             peak
         } else {
             // Fewer than three samples: the highest one.
@@ -480,8 +554,24 @@ impl FingerState {
                 .filter(|(t, _)| t1 - t <= window_ms)
                 .map(|s| s.1)
                 .fold(f64::NEG_INFINITY, f64::max)
+        }
+    }
+    /// The highest 5-sample median whose middle sample lies within `window_ms` of the newest
+    /// (−∞ with fewer than five samples): a level the finger held for three samples in five,
+    /// which a tip jumping between silhouette points for a frame or two does not reach.
+    fn held_peak(&self, window_ms: f64) -> f64 {
+        let hist = &self.history[..self.len];
+        let Some(&(t1, _)) = hist.last() else {
+            return f64::NEG_INFINITY;
         };
-        peak - h1
+        hist.windows(5)
+            .filter(|w| t1 - w[2].0 <= window_ms)
+            .map(|w| {
+                let mut v = [w[0].1, w[1].1, w[2].1, w[3].1, w[4].1];
+                v.sort_by(f64::total_cmp);
+                v[2]
+            })
+            .fold(f64::NEG_INFINITY, f64::max)
     }
 }
 
@@ -629,6 +719,11 @@ impl PressDetector {
                 st.landing_armed = true;
             }
         }
+        if let Some(t) = p.thumb
+            && st.median3() > t.level_mm + 0.5 * t.stroke_mm
+        {
+            st.thumb_armed = true;
+        }
         if st.held.is_none() {
             st.update_rest();
         }
@@ -639,8 +734,9 @@ impl PressDetector {
             st.contact_pos = None;
         }
         if let Some(held) = st.held {
+            let seen = if held.by_median { st.median3() } else { h };
             let released = match held.release_above {
-                Some(above) => h > above,
+                Some(above) => seen > above,
                 None => p.keyboard.is_up(h),
             };
             if released {
@@ -716,11 +812,33 @@ impl PressDetector {
         let confirmed = fires
             && st.below_ms >= p.confirm_ms
             && st.stroke(p.stroke_window_ms) >= p.min_stroke_mm;
-        // A landing is confirmed by its dwell; a press below the keys by `confirm_ms`.
-        let (release_above, confidence) = match landed {
-            Some(l) if !confirmed => (Some(st.still.1 + l.spread_mm), 0.5),
-            _ if confirmed => (None, confidence),
-            _ => return,
+        // A thumb on keys with travel: the median of three below the key tops (and below
+        // its rest when that is lower), after a stroke of the median.
+        let thumb = p.thumb.filter(|t| {
+            let rest = st
+                .rest_h
+                .filter(|_| p.rest_relative)
+                .map_or(0.0, |r| r.min(0.0));
+            let m = st.median3();
+            s.finger.digit == 1
+                && matches!(p.keyboard, KeyboardKind::Mechanical { .. })
+                && st.thumb_armed
+                && m < t.level_mm + rest
+                && st.held_peak(p.stroke_window_ms) >= t.level_mm + rest + t.stroke_mm
+        });
+        // A landing is confirmed by its dwell, a thumb's press by its median, a press below
+        // the keys by `confirm_ms`.
+        let (release_above, by_median, confidence) = match (landed, thumb) {
+            _ if confirmed => (None, false, confidence),
+            (Some(l), _) => (Some(st.still.1 + l.spread_mm), false, 0.5),
+            (None, Some(t)) => {
+                let rest = st
+                    .rest_h
+                    .filter(|_| p.rest_relative)
+                    .map_or(0.0, |r| r.min(0.0));
+                (Some(t.release_mm + rest), true, 0.5)
+            }
+            (None, None) => return,
         };
         // A landing that dwells above the key tops is seen at a knuckle: its pad lies toward
         // the typist.
@@ -757,6 +875,7 @@ impl PressDetector {
             st.needs_lift = true;
             st.below_ms = 0.0;
             st.landing_armed = false;
+            st.thumb_armed = false;
             return;
         }
         let cand = Candidate {
@@ -778,11 +897,13 @@ impl PressDetector {
             pos_mm: pos,
             confidence,
             release_above,
+            by_median,
         };
         let st = &mut self.fingers[i];
         st.held = Some(held);
         st.below_ms = 0.0;
         st.landing_armed = false;
+        st.thumb_armed = false;
         out.push(event(
             layout,
             EventKind::Press,
@@ -857,6 +978,121 @@ mod tests {
             det.update(i, i as f64 * 1000.0 / 60.0, &[s], &layout, &mut out);
         }
         out
+    }
+
+    /// The right thumb on the space bar (built-in ANSI layout) through `heights` at 60 fps.
+    fn thumb_on_space(params: PressParams, heights: &[f64]) -> Vec<KeyEvent> {
+        let layout = Layout::builtin("ansi-104").unwrap();
+        let pos = centre(&layout, "Space");
+        let mut det = PressDetector::new(params).unwrap();
+        let mut out = Vec::new();
+        for (i, &h) in heights.iter().enumerate() {
+            let s = sample(Finger::new(Hand::Right, 1), pos, h);
+            det.update(i, i as f64 * 1000.0 / 60.0, &[s], &layout, &mut out);
+        }
+        out
+    }
+
+    /// A Space press as a simulated dim-light clip read it (its right thumb, true height
+    /// −4 mm from the fifth sample of the stroke to the release): the tip jumps between the
+    /// pad and the thumb's flank, so no two samples in a row are below −1 mm.
+    const JITTERY_SPACE: [f64; 17] = [
+        12.0, 12.0, 11.5, 12.0, 10.7, 14.0, 8.6, 12.4, 6.3, 1.0, -0.6, -1.55, 0.87, 6.67, 0.2,
+        -4.05, -0.1,
+    ];
+
+    #[test]
+    fn a_thumb_press_is_seen_through_its_jumps() {
+        let mut heights = JITTERY_SPACE.to_vec();
+        heights.extend([-4.0, -0.51, 1.15, 9.2, 9.1, 12.0, 12.0]);
+        let ev = thumb_on_space(PressParams::default(), &heights);
+        // The median of three is below −0.5 mm first at sample 11 (median of 1.0, −0.6,
+        // −1.55 is −0.6) and above 1.0 mm again at sample 20 (of −0.51, 1.15, 9.2).
+        let got: Vec<_> = ev
+            .iter()
+            .map(|e| (e.kind, e.frame, e.code.as_str()))
+            .collect();
+        assert_eq!(
+            got,
+            [
+                (EventKind::Press, 11, "Space"),
+                (EventKind::Release, 20, "Space")
+            ]
+        );
+        // The rule of the other fingers misses it.
+        let off = thumb_on_space(
+            PressParams {
+                thumb: None,
+                ..PressParams::default()
+            },
+            &heights,
+        );
+        assert!(off.is_empty(), "{off:?}");
+    }
+
+    #[test]
+    fn a_resting_thumb_that_jumps_between_silhouette_points_does_not_type() {
+        // A resting thumb (true height 0) read by a simulated resting-hands clip: its tip
+        // jumps between three points of the silhouette, at −0.5, +3.4 and +7.8 mm, never
+        // holding +7.8 for three samples in five; its median of three reaches +7.8 once and
+        // then −0.5. It never came down from a hover, and types nothing.
+        let heights = [
+            -0.69, 3.38, 7.83, 3.33, 7.86, -0.6, 3.47, 3.74, 3.44, 3.57, 3.34, -0.47, 7.75, -0.55,
+            -0.54, 8.0, 3.43, -0.39, -0.57, -0.48, 3.43, -0.61, 3.56, 3.51, -0.54, 3.63, -0.65,
+            3.42, 3.59, 3.44,
+        ];
+        let ev = thumb_on_space(PressParams::default(), &heights);
+        assert!(ev.is_empty(), "{ev:?}");
+        // After a real hover the same readings do come down from it: the rule is live here.
+        let mut hovered = vec![12.0; 8];
+        hovered.extend(&heights[11..]);
+        let ev = thumb_on_space(PressParams::default(), &hovered);
+        assert_eq!(ev.first().map(|e| e.kind), Some(EventKind::Press), "{ev:?}");
+    }
+
+    #[test]
+    fn a_thumb_held_down_presses_once() {
+        // Held for 30 samples with the same jumps after the stroke: one press, and no second
+        // one until the median is back above −0.5 + 8 / 2 mm.
+        let mut heights = JITTERY_SPACE.to_vec();
+        for _ in 0..10 {
+            heights.extend([-4.0, 0.6, -4.0]);
+        }
+        heights.extend([
+            12.0, 12.0, 12.0, 12.0, 12.0, 12.0, 10.0, 4.0, 0.0, -0.7, -1.2,
+        ]);
+        let ev = thumb_on_space(PressParams::default(), &heights);
+        let presses: Vec<usize> = ev
+            .iter()
+            .filter(|e| e.kind == EventKind::Press)
+            .map(|e| e.frame)
+            .collect();
+        assert_eq!(presses.len(), 2, "{ev:?}");
+        assert!(presses[1] > JITTERY_SPACE.len() + 30, "{ev:?}");
+    }
+
+    #[test]
+    fn thumb_press_parameters_are_validated() {
+        for t in [
+            ThumbPress {
+                level_mm: f64::NAN,
+                ..ThumbPress::default()
+            },
+            ThumbPress {
+                stroke_mm: 0.0,
+                ..ThumbPress::default()
+            },
+            ThumbPress {
+                release_mm: -1.0,
+                ..ThumbPress::default()
+            },
+        ] {
+            let p = PressParams {
+                thumb: Some(t),
+                ..PressParams::default()
+            };
+            assert!(p.validate().is_err(), "{t:?}");
+        }
     }
 
     #[test]
