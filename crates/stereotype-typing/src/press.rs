@@ -150,7 +150,10 @@ pub struct Landing {
     /// the key's centre on that axis; 10 mm puts 19 of the 20 inside their key (half a key is
     /// 9.5 mm) where none shifted put 6 there (docs/bench/2026-12-13-typing.md). A landing
     /// whose dwell reads at or below the key tops, and a press seen below them, is not
-    /// shifted: its contact point is the pad's.
+    /// shifted: its contact point is the pad's. Nor is one whose shifted point falls on
+    /// another finger's key (touch typing's assignment in the layout) while the point seen
+    /// lies on the pressing finger's own: that finger was flatter than the shift assumes
+    /// (fast-typist-s34 and noisy-webcam-s74 typed `m` for the middle finger's `k`).
     pub pad_offset_mm: f64,
 }
 
@@ -847,7 +850,19 @@ impl PressDetector {
             && !confirmed
             && st.still.0 > 0.0
         {
-            pos[1] += l.pad_offset_mm;
+            // How far toward the typist depends on how steep the finger is, which the dwell
+            // does not tell: where the shifted point falls on another finger's key and the
+            // point seen on this finger's own, the finger was flatter than assumed (a home-row
+            // key pressed with a fairly straight finger, its knuckle barely above the pad).
+            let shifted = [pos[0], pos[1] + l.pad_offset_mm];
+            let own = |q: [f64; 2]| {
+                p.lookup
+                    .key(layout, s.finger, q)
+                    .is_some_and(|k| k.finger == Some(s.finger))
+            };
+            if own(shifted) || !own(pos) {
+                pos = shifted;
+            }
         }
         let Some(key) = p.lookup.key(layout, s.finger, pos) else {
             return;
@@ -1381,6 +1396,39 @@ mod tests {
             codes(&run_at(PressParams::default(), &deep, pos)),
             pr("Numpad4")
         );
+    }
+
+    /// fast-typist-s34, 2026-12-18 (ninth session): the right middle finger presses `k`
+    /// with a fairly straight finger; its top reads +0.3…+0.9 mm through the press (a landing
+    /// above the key tops), seen first below +1 mm 1.2 mm left of and 0.35 mm beyond the
+    /// centre of `K` (the real heights and contact point). Shifted by the landing's 10 mm it would fall on `M`, the index
+    /// finger's key, while the point seen lies on `K`, the middle finger's own: it is `K`.
+    /// The same landing by the index finger is `M`, its own key under the shifted point.
+    #[test]
+    fn a_landing_stays_on_its_fingers_key_when_the_shift_leaves_it() {
+        let h = [
+            13.83, 13.52, 13.5, 6.56, 3.18, 0.58, 0.32, 0.71, 0.88, 2.65, 2.13, 4.60, 7.99, 12.0,
+            14.05, 14.17,
+        ];
+        let layout = Layout::builtin("ansi-104").unwrap();
+        let [ku, kv] = centre(&layout, "KeyK");
+        let pos = [ku - 1.2, kv - 0.35];
+        let shifted = layout.key_at(pos[0], pos[1] + Landing::default().pad_offset_mm);
+        assert_eq!(shifted.map(|k| k.code.as_str()), Some("KeyM"));
+        let press_by = |finger: Finger| {
+            let mut det = PressDetector::new(PressParams::default()).unwrap();
+            let mut out = Vec::new();
+            for (i, &x) in h.iter().enumerate() {
+                let s = sample(finger, pos, x);
+                det.update(i, i as f64 * 1000.0 / 60.0, &[s], &layout, &mut out);
+            }
+            out.iter()
+                .filter(|e| e.kind == EventKind::Press)
+                .map(|e| e.code.clone())
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(press_by(Finger::new(Hand::Right, 3)), ["KeyK"]);
+        assert_eq!(press_by(Finger::new(Hand::Right, 2)), ["KeyM"]);
     }
 
     /// dim-light, 2026-12-18: the left middle finger presses `e` and holds it; for three
