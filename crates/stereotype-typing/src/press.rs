@@ -983,13 +983,22 @@ mod tests {
         }
     }
 
-    fn run_at(params: PressParams, heights: &[f64], [u, v]: [f64; 2]) -> Vec<KeyEvent> {
+    fn run_at(params: PressParams, heights: &[f64], pos_mm: [f64; 2]) -> Vec<KeyEvent> {
+        run_finger(params, Finger::new(Hand::Left, 2), heights, pos_mm)
+    }
+
+    /// `finger` at `pos_mm` (built-in ANSI layout) through `heights` at 60 fps.
+    fn run_finger(
+        params: PressParams,
+        finger: Finger,
+        heights: &[f64],
+        pos_mm: [f64; 2],
+    ) -> Vec<KeyEvent> {
         let layout = Layout::builtin("ansi-104").unwrap();
-        let finger = Finger::new(Hand::Left, 2);
         let mut det = PressDetector::new(params).unwrap();
         let mut out = Vec::new();
         for (i, &h) in heights.iter().enumerate() {
-            let s = sample(finger, [u, v], h);
+            let s = sample(finger, pos_mm, h);
             det.update(i, i as f64 * 1000.0 / 60.0, &[s], &layout, &mut out);
         }
         out
@@ -999,13 +1008,7 @@ mod tests {
     fn thumb_on_space(params: PressParams, heights: &[f64]) -> Vec<KeyEvent> {
         let layout = Layout::builtin("ansi-104").unwrap();
         let pos = centre(&layout, "Space");
-        let mut det = PressDetector::new(params).unwrap();
-        let mut out = Vec::new();
-        for (i, &h) in heights.iter().enumerate() {
-            let s = sample(Finger::new(Hand::Right, 1), pos, h);
-            det.update(i, i as f64 * 1000.0 / 60.0, &[s], &layout, &mut out);
-        }
-        out
+        run_finger(params, Finger::new(Hand::Right, 1), heights, pos)
     }
 
     /// A Space press as a simulated dim-light clip read it (its right thumb, true height
@@ -1416,15 +1419,10 @@ mod tests {
         let shifted = layout.key_at(pos[0], pos[1] + Landing::default().pad_offset_mm);
         assert_eq!(shifted.map(|k| k.code.as_str()), Some("KeyM"));
         let press_by = |finger: Finger| {
-            let mut det = PressDetector::new(PressParams::default()).unwrap();
-            let mut out = Vec::new();
-            for (i, &x) in h.iter().enumerate() {
-                let s = sample(finger, pos, x);
-                det.update(i, i as f64 * 1000.0 / 60.0, &[s], &layout, &mut out);
-            }
-            out.iter()
+            run_finger(PressParams::default(), finger, &h, pos)
+                .into_iter()
                 .filter(|e| e.kind == EventKind::Press)
-                .map(|e| e.code.clone())
+                .map(|e| e.code)
                 .collect::<Vec<_>>()
         };
         assert_eq!(press_by(Finger::new(Hand::Right, 3)), ["KeyK"]);

@@ -68,41 +68,41 @@ impl TrackParams {
     /// # Errors
     /// [`TypingError::InvalidParam`] naming the field.
     pub fn validate(&self) -> Result<(), TypingError> {
+        let check = |name, v: f64, ok: bool, expected| {
+            if ok && v.is_finite() {
+                Ok(())
+            } else {
+                Err(TypingError::InvalidParam {
+                    name,
+                    got: v.to_string(),
+                    expected,
+                })
+            }
+        };
         for (name, v) in [
             ("gate_mm", self.gate_mm),
             ("home_gate_mm", self.home_gate_mm),
             ("skip_cost_mm", self.skip_cost_mm),
             ("order_penalty_mm", self.order_penalty_mm),
         ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(TypingError::InvalidParam {
-                    name,
-                    got: v.to_string(),
-                    expected: "a finite value > 0 mm",
-                });
-            }
+            check(name, v, v > 0.0, "a finite value > 0 mm")?;
         }
-        if !(self.thumb_margin_mm.is_finite() && self.thumb_margin_mm.abs() < 50.0) {
-            return Err(TypingError::InvalidParam {
-                name: "thumb_margin_mm",
-                got: self.thumb_margin_mm.to_string(),
-                expected: "a finite value in (-50, 50) mm",
-            });
-        }
-        if !(self.home_weight.is_finite() && (0.0..10.0).contains(&self.home_weight)) {
-            return Err(TypingError::InvalidParam {
-                name: "home_weight",
-                got: self.home_weight.to_string(),
-                expected: "a finite value in [0, 10)",
-            });
-        }
-        if !(self.home_radius_mm.is_finite() && self.home_radius_mm >= 0.0) {
-            return Err(TypingError::InvalidParam {
-                name: "home_radius_mm",
-                got: self.home_radius_mm.to_string(),
-                expected: "a finite value ≥ 0 mm",
-            });
-        }
+        let m = self.thumb_margin_mm;
+        check(
+            "thumb_margin_mm",
+            m,
+            m.abs() < 50.0,
+            "a finite value in (-50, 50) mm",
+        )?;
+        let w = self.home_weight;
+        check(
+            "home_weight",
+            w,
+            (0.0..10.0).contains(&w),
+            "a finite value in [0, 10)",
+        )?;
+        let r = self.home_radius_mm;
+        check("home_radius_mm", r, r >= 0.0, "a finite value ≥ 0 mm")?;
         Ok(())
     }
 }
