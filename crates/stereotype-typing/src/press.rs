@@ -109,6 +109,16 @@ pub struct PressParams {
     pub thumb: Option<ThumbPress>,
     /// Contact point → key.
     pub lookup: KeyLookup,
+    /// A finger whose tip moves faster than this from one sample to the next (mm/s; default
+    /// 750, 12.5 mm a frame at 60 fps) starts its height history afresh, as if just seen:
+    /// the tracker has put its name on another tip, and a stroke from the old tip's height
+    /// to the new one's is no stroke (resting-hands-s66: the left thumb's name moves from the
+    /// right thumb's tip at +6 mm to its own resting tip, 14 mm away, which reads −4 mm; that
+    /// typed Space). A finger coming down onto a key moves far slower sideways. Measured on
+    /// 42 simulated clips: false presses 4.35 → 0.78 and 2.57 → 1.95 per 100 keys on two sets,
+    /// one Space lost and one found (docs/bench/2026-12-13-typing.md). `None` keeps the
+    /// history across any move.
+    pub max_speed_mm_s: Option<f64>,
 }
 
 /// A second way a press shows: a finger that comes down a long way and then holds still,
@@ -219,6 +229,7 @@ impl Default for PressParams {
             handover_ms: 50.0,
             landing: Some(Landing::default()),
             thumb: Some(ThumbPress::default()),
+            max_speed_mm_s: Some(750.0),
             lookup: KeyLookup::default(),
         }
     }
@@ -309,6 +320,11 @@ impl PressParams {
                 self.stroke_window_ms,
                 "0 < value ≤ 5000 ms",
             );
+        }
+        if let Some(v) = self.max_speed_mm_s
+            && !(v.is_finite() && v > 0.0)
+        {
+            return bad("max_speed_mm_s", v, "a finite value > 0 mm/s");
         }
         if let Some(t) = self.thumb {
             if !(t.level_mm.is_finite() && t.level_mm.abs() < 10.0) {
@@ -435,6 +451,8 @@ struct FingerState {
     still: (f64, f64, f64),
     /// The key this finger last let up and when (ms).
     released: Option<(usize, f64)>,
+    /// Where the finger was last seen (mm).
+    last_pos: Option<[f64; 2]>,
     /// Set when a press was refused as a handover: no press until the finger rises past
     /// the release level (it is the other finger's press, held on).
     needs_lift: bool,
@@ -715,6 +733,17 @@ impl PressDetector {
             st.still = (f64::NAN, f64::NAN, -1.0);
         }
         st.missing = 0;
+        if let (Some(vmax), Some(q), Some(&(t0, _))) =
+            (p.max_speed_mm_s, st.last_pos, st.history[..st.len].last())
+            && (s.pos_mm[0] - q[0]).hypot(s.pos_mm[1] - q[1]) > vmax * (t_ms - t0) / 1000.0
+        {
+            st.len = 0;
+            st.still = (f64::NAN, f64::NAN, -1.0);
+            st.below_ms = 0.0;
+            st.landing_armed = false;
+            st.thumb_armed = false;
+        }
+        st.last_pos = Some(s.pos_mm);
         st.push(t_ms, s.height_mm);
         if let Some(l) = p.landing {
             st.update_still(s.height_mm, l.spread_mm);
@@ -1206,9 +1235,11 @@ mod tests {
                 (EventKind::Release, "KeyP".to_string(), r4, 7),
             ]
         );
-        // Without the rule the little finger presses `P` again at once.
+        // Without the rule the little finger presses `P` again at once (its name jumps 19 mm
+        // from `;` to `P`, which `max_speed_mm_s` alone also refuses as a stroke: off too).
         let without = run(PressParams {
             handover_ms: 0.0,
+            max_speed_mm_s: None,
             ..PressParams::default()
         });
         assert!(
@@ -1398,6 +1429,65 @@ mod tests {
         assert_eq!(
             codes(&run_at(PressParams::default(), &deep, pos)),
             pr("Numpad4")
+        );
+    }
+
+    /// resting-hands-s66, 2026-12-18 (ninth session): the left thumb rests on the space bar
+    /// (true height 0), but the tracker has its name on the right thumb's tip, 14 mm to the
+    /// right, which reads +4.7…+6.0 mm; then the name moves to the left thumb's own tip,
+    /// which reads −2.1…−4.1 mm (the real readings and positions). By heights alone that is a
+    /// stroke of 10 mm to 4 mm below the key tops, and it typed Space; the 14 mm jump in one
+    /// frame (840 mm/s) starts the history afresh, and the resting tip never comes down.
+    #[test]
+    fn a_name_moved_to_another_tip_is_no_stroke() {
+        let layout = Layout::builtin("ansi-104").unwrap();
+        let [su, sv] = centre(&layout, "Space");
+        let (right, own) = ([su - 2.4, sv - 5.6], [su - 14.6, sv + 0.5]);
+        let mut samples: Vec<([f64; 2], f64)> = [4.35, 4.43, 4.33, 4.74, 5.15, 6.04]
+            .iter()
+            .map(|&h| (right, h))
+            .collect();
+        samples.extend([-2.09, -4.0, -4.14, -4.0, -3.9, -3.9, -4.0].map(|h| (own, h)));
+        let run = |params: PressParams| {
+            let mut det = PressDetector::new(params).unwrap();
+            let mut out = Vec::new();
+            for (i, &(pos, h)) in samples.iter().enumerate() {
+                let s = sample(Finger::new(Hand::Left, 1), pos, h);
+                det.update(i, i as f64 * 1000.0 / 60.0, &[s], &layout, &mut out);
+            }
+            out
+        };
+        let ev = run(PressParams::default());
+        assert!(ev.is_empty(), "{ev:?}");
+        let anywhere = run(PressParams {
+            max_speed_mm_s: None,
+            ..PressParams::default()
+        });
+        assert_eq!(
+            anywhere.first().map(|e| (e.kind, e.code.as_str())),
+            Some((EventKind::Press, "Space")),
+            "{anywhere:?}"
+        );
+        // A press that slides 10 mm a frame sideways on its way down still types.
+        let layout_k = centre(&layout, "KeyK");
+        let mut det = PressDetector::new(PressParams::default()).unwrap();
+        let mut out = Vec::new();
+        let hs = [
+            20.0, 15.0, 10.0, 5.0, 1.0, -2.0, -4.0, -4.0, -4.0, -1.0, 5.0,
+        ];
+        for (i, &h) in hs.iter().enumerate() {
+            let slide = 10.0 * (i.min(5) as f64 - 5.0);
+            let s = sample(
+                Finger::new(Hand::Right, 3),
+                [layout_k[0] + slide, layout_k[1]],
+                h,
+            );
+            det.update(i, i as f64 * 1000.0 / 60.0, &[s], &layout, &mut out);
+        }
+        assert_eq!(
+            out.first().map(|e| (e.kind, e.code.as_str())),
+            Some((EventKind::Press, "KeyK")),
+            "{out:?}"
         );
     }
 
