@@ -802,6 +802,12 @@ impl PressDetector {
             .rest_h
             .filter(|_| p.rest_relative)
             .map(|r| r - press_depth);
+        // The finger's rest when it rests below the key tops (else 0): presses are measured
+        // from there.
+        let rest_low = st
+            .rest_h
+            .filter(|_| p.rest_relative)
+            .map_or(0.0, |r| r.min(0.0));
         let landed = p.landing.filter(|l| {
             let (_, hi, ms) = st.still;
             s.finger.digit != 1
@@ -814,10 +820,7 @@ impl PressDetector {
         let (fires, confidence, speed) = match p.keyboard {
             KeyboardKind::Mechanical { press_depth_mm, .. } => {
                 // Below the key tops, and below where this finger rests when it rests low.
-                let level = -press_depth_mm
-                    + st.rest_h
-                        .filter(|_| p.rest_relative)
-                        .map_or(0.0, |r| r.min(0.0));
+                let level = -press_depth_mm + rest_low;
                 let conf = ((level - h) / press_depth_mm * 0.5 + 0.5).clamp(0.0, 1.0);
                 (h < level, conf, st.descent_speed(60.0))
             }
@@ -845,31 +848,20 @@ impl PressDetector {
             && st.below_ms >= p.confirm_ms
             && st.stroke(p.stroke_window_ms) >= p.min_stroke_mm;
         // A thumb on keys with travel: the median of three below the key tops (and below
-        // its rest when that is lower), after a stroke of the median.
+        // its rest when that is lower), after coming down from a held hover.
         let thumb = p.thumb.filter(|t| {
-            let rest = st
-                .rest_h
-                .filter(|_| p.rest_relative)
-                .map_or(0.0, |r| r.min(0.0));
-            let m = st.median3();
             s.finger.digit == 1
                 && matches!(p.keyboard, KeyboardKind::Mechanical { .. })
                 && st.thumb_armed
-                && m < t.level_mm + rest
-                && st.held_peak(p.stroke_window_ms) >= t.level_mm + rest + t.stroke_mm
+                && st.median3() < t.level_mm + rest_low
+                && st.held_peak(p.stroke_window_ms) >= t.level_mm + rest_low + t.stroke_mm
         });
         // A landing is confirmed by its dwell, a thumb's press by its median, a press below
         // the keys by `confirm_ms`.
         let (release_above, by_median, confidence) = match (landed, thumb) {
             _ if confirmed => (None, false, confidence),
             (Some(l), _) => (Some(st.still.1 + l.spread_mm), false, 0.5),
-            (None, Some(t)) => {
-                let rest = st
-                    .rest_h
-                    .filter(|_| p.rest_relative)
-                    .map_or(0.0, |r| r.min(0.0));
-                (Some(t.release_mm + rest), true, 0.5)
-            }
+            (None, Some(t)) => (Some(t.release_mm + rest_low), true, 0.5),
             (None, None) => return,
         };
         // A landing that dwells above the key tops is seen at a knuckle: its pad lies toward
