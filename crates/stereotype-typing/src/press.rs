@@ -182,8 +182,10 @@ pub struct ThumbPress {
     /// The median must go below this height (mm; default −0.5), or this much below the thumb's
     /// rest level when that is below the key tops.
     pub level_mm: f64,
-    /// Descent of the median within [`PressParams::stroke_window_ms`] (mm; default 8, a
-    /// hover's height: thumbs hover at 10 mm or more).
+    /// How far above the press level the thumb must have hovered within
+    /// [`PressParams::stroke_window_ms`] (mm; default 8: thumbs hover at 10 mm or more), the
+    /// hover taken as the highest 5-sample median, i.e. a height held for three samples in
+    /// five, which a tip jumping between silhouette points does not reach.
     pub stroke_mm: f64,
     /// The press is released when the median rises above this height (mm; default 1.0, with
     /// the rest level added as for `level_mm`); the next needs the median above

@@ -33,12 +33,14 @@ pub struct TrackParams {
     /// thumb to lie at least 5 mm nearer the typist than each finger seen with it.
     pub thumb_margin_mm: f64,
     /// Cost per mm that a tip lies farther than [`Self::home_radius_mm`] from the home key of
-    /// the finger it is given (mm-equivalent per mm; default 0.6, 0 turns it off). A hand that
-    /// jumps back toward home in one frame (a little finger letting go of Shift) can fit its
-    /// tracks as well shifted by one finger as unshifted — the four fingers are evenly spaced
-    /// — and the shifted labels then last as long as the hand stays; this weak pull toward the
-    /// touch-typing columns settles such a tie for the labels that sit on their own columns.
-    /// Measured on 42 simulated clips: wrong finger labels 4.9 → 3.4 % of the tips, mean F1
+    /// the finger it is given (mm-equivalent per mm; default 0.6, 0 turns it off). Tracks
+    /// alone let a thumb's name continue onto the other thumb's tip (both rest near the middle
+    /// of the space bar), and let labels shifted by one finger after a fast move of the hand
+    /// (the four fingers are evenly spaced) last as long as the hand stays; this weak pull
+    /// toward the touch-typing homes gives the thumbs their own halves of the bar and brings
+    /// shifted labels back sooner (fast-typist-s63's right hand, shifted at frame 38: its
+    /// three wrong labels last to frames 40, 58 and 72 instead of 83, 149 and 82), without
+    /// overriding a reach to a neighbouring key. Measured on 42 simulated clips: wrong finger labels 4.9 → 3.4 % of the tips, mean F1
     /// +0.000…+0.021 on each of four clip sets, false presses 5.7 → 3.4 per 100 keys
     /// (docs/bench/2026-12-13-typing.md).
     pub home_weight: f64,
