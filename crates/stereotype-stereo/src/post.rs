@@ -6,6 +6,8 @@
 use rayon::prelude::*;
 use stereotype_core::ImageViewMut;
 
+use crate::cpu::Isa;
+
 /// Parabola through `(−1, cm)`, `(0, c0)`, `(1, cp)`: the offset of its vertex in `(−0.5, 0.5)`.
 /// A flat or inverted triple gives 0.
 #[inline]
@@ -37,22 +39,114 @@ pub(crate) fn first_eq<T: Copy + PartialEq>(s: &[T], v: T) -> Option<usize> {
 /// the right pixel `x − d` has no disparity or one within `max_diff` of it — OpenCV's
 /// `disp12MaxDiff` rule (`calib3d/src/stereosgbm.cpp`).
 pub fn lr_check_row(left: &mut [f32], right: &[i32], max_diff: u32) {
+    for (x, v) in left.iter_mut().enumerate() {
+        if !lr_keeps(x, *v, right, max_diff) {
+            *v = f32::NAN;
+        }
+    }
+}
+
+/// Whether [`lr_check_row`] keeps the value `v` at column `x` (NaN is kept: it stays NaN).
+#[inline]
+fn lr_keeps(x: usize, v: f32, right: &[i32], max_diff: u32) -> bool {
+    if v.is_nan() {
+        return true;
+    }
     let w = right.len() as i64;
-    let md = i64::from(max_diff);
     let fails = |xr: i64, d: i64| -> bool {
         if !(0..w).contains(&xr) {
             return false;
         }
         let r = right[xr as usize];
-        r != i32::MIN && (i64::from(r) - d).abs() > md
+        r != i32::MIN && (i64::from(r) - d).abs() > i64::from(max_diff)
     };
-    for (x, v) in left.iter_mut().enumerate() {
-        if v.is_nan() {
-            continue;
+    let (lo, hi) = floor_ceil(v);
+    let x = x as i64;
+    !(fails(x - lo, lo) && fails(x - hi, hi))
+}
+
+/// [`lr_check_row`] with the best kernel `isa` allows (equal output): at AVX2, eight pixels at
+/// a time with the right disparities gathered. The data-dependent branches of the scalar loop
+/// (NaN, bounds, the two tests) mispredict on real disparity maps; the vector form has none.
+pub(crate) fn lr_check_row_isa(isa: Isa, left: &mut [f32], right: &[i32], max_diff: u32) {
+    #[cfg(target_arch = "x86_64")]
+    if isa == Isa::Avx2 && max_diff <= 1 << 30 {
+        // SAFETY: an `Isa::Avx2` value is only handed out after probing AVX2.
+        unsafe { lr_check_row_avx2(left, right, max_diff) };
+        return;
+    }
+    let _ = isa;
+    lr_check_row(left, right, max_diff);
+}
+
+/// [`lr_check_row`] in AVX2: per eight pixels, floor and ceiling by `roundps`, the two right
+/// columns `x − ⌊d⌋`, `x − ⌈d⌉` gathered (lanes outside `right` or NaN masked off and read as
+/// "no disparity"), the tolerance compared in `i32` (exact: disparities are below 2²² here and
+/// the tolerance at most 2³⁰, so `d ± max_diff` does not overflow). A chunk holding a value of
+/// magnitude ≥ 2²² (or infinite) runs the scalar rule instead, as does the tail.
+///
+/// # Safety
+/// The CPU must have AVX2; `max_diff ≤ 2³⁰`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn lr_check_row_avx2(left: &mut [f32], right: &[i32], max_diff: u32) {
+    use std::arch::x86_64::*;
+    let n = left.len();
+    let w = right.len();
+    // Column indices and `x − d` stay far inside `i32`.
+    assert!(n < 1 << 30 && w < 1 << 30);
+    assert!(max_diff <= 1 << 30);
+    let md = _mm256_set1_epi32(max_diff as i32);
+    let none = _mm256_set1_epi32(i32::MIN);
+    let wv = _mm256_set1_epi32(w as i32);
+    let minus1 = _mm256_set1_epi32(-1);
+    let big = _mm256_set1_ps((1u32 << 22) as f32);
+    let absmask = _mm256_castsi256_ps(_mm256_set1_epi32(i32::MAX));
+    let nan = _mm256_set1_ps(f32::NAN);
+    let step = _mm256_set1_epi32(8);
+    let mut xs = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    let n8 = n / 8 * 8;
+    // Whether the right pixel `xr` has a disparity more than `max_diff` from `d`.
+    let fails = |xr: __m256i, d: __m256i, valid: __m256i| -> __m256i {
+        let inb = _mm256_and_si256(_mm256_cmpgt_epi32(xr, minus1), _mm256_cmpgt_epi32(wv, xr));
+        let m = _mm256_and_si256(inb, valid);
+        // SAFETY: only lanes with `0 ≤ xr < w` are read (the mask); the others take `none`.
+        let r = unsafe { _mm256_mask_i32gather_epi32::<4>(none, right.as_ptr(), xr, m) };
+        let has = _mm256_xor_si256(_mm256_cmpeq_epi32(r, none), minus1);
+        let far = _mm256_or_si256(
+            _mm256_cmpgt_epi32(r, _mm256_add_epi32(d, md)),
+            _mm256_cmpgt_epi32(_mm256_sub_epi32(d, md), r),
+        );
+        _mm256_and_si256(has, far)
+    };
+    let mut x0 = 0;
+    while x0 < n8 {
+        let p = left[x0..x0 + 8].as_mut_ptr();
+        // SAFETY: `x0 + 8 ≤ n`: eight floats of `left` read and written.
+        let v = unsafe { _mm256_loadu_ps(p) };
+        let valid = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_ORD_Q>(v, v));
+        let huge = _mm256_cmp_ps::<_CMP_GE_OQ>(_mm256_and_ps(v, absmask), big);
+        if _mm256_movemask_ps(huge) != 0 {
+            for (i, e) in left[x0..x0 + 8].iter_mut().enumerate() {
+                if !lr_keeps(x0 + i, *e, right, max_diff) {
+                    *e = f32::NAN;
+                }
+            }
+        } else {
+            let lo = _mm256_cvtps_epi32(_mm256_floor_ps(v));
+            let hi = _mm256_cvtps_epi32(_mm256_ceil_ps(v));
+            let kill = _mm256_and_si256(
+                fails(_mm256_sub_epi32(xs, lo), lo, valid),
+                fails(_mm256_sub_epi32(xs, hi), hi, valid),
+            );
+            // SAFETY: as the load.
+            unsafe { _mm256_storeu_ps(p, _mm256_blendv_ps(v, nan, _mm256_castsi256_ps(kill))) };
         }
-        let (lo, hi) = floor_ceil(*v);
-        let x = x as i64;
-        if fails(x - lo, lo) && fails(x - hi, hi) {
+        xs = _mm256_add_epi32(xs, step);
+        x0 += 8;
+    }
+    for (x, v) in left.iter_mut().enumerate().skip(n8) {
+        if !lr_keeps(x, *v, right, max_diff) {
             *v = f32::NAN;
         }
     }
@@ -644,6 +738,48 @@ mod tests {
         vs.extend((0..500).map(|_| r.random_range(-512i32..512) as f32));
         for v in vs {
             assert_eq!(floor_ceil(v), (v.floor() as i64, v.ceil() as i64), "{v}");
+        }
+    }
+
+    /// The AVX2 left–right check against the scalar rule on random rows: NaN, integer and
+    /// fractional values (floor ≠ ceil), negative ones, huge and infinite ones (the scalar
+    /// fallback), right pixels with and without a disparity and out of range; every length
+    /// around the 8-lane chunk, `right` shorter and longer than `left`, tolerances 0..=3 and
+    /// 2³⁰.
+    #[test]
+    fn lr_check_kernels_agree() {
+        use rand::RngExt;
+        let mut g = stereotype_testkit::rng(37);
+        for case in 0..400 {
+            let n = case % 41;
+            let w = (n + g.random_range(0..6usize)).saturating_sub(2);
+            let left: Vec<f32> = (0..n)
+                .map(|_| match g.random_range(0..10) {
+                    0 => f32::NAN,
+                    1 => g.random_range(-3..20) as f32,
+                    2 if case % 7 == 0 => [1e7, f32::INFINITY, -f32::INFINITY][case % 3],
+                    3 => g.random_range(0..12) as f32 + 0.5,
+                    _ => g.random_range(-4.0f32..24.0),
+                })
+                .collect();
+            let right: Vec<i32> = (0..w)
+                .map(|_| {
+                    if g.random_range(0..4) == 0 {
+                        i32::MIN
+                    } else {
+                        g.random_range(-3..20)
+                    }
+                })
+                .collect();
+            let max_diff = [0, 1, 2, 3, 1 << 30][case % 5];
+            let mut want = left.clone();
+            lr_check_row(&mut want, &right, max_diff);
+            for isa in Isa::available() {
+                let mut got = left.clone();
+                lr_check_row_isa(isa, &mut got, &right, max_diff);
+                let b = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(b(&got), b(&want), "case {case} {isa:?}");
+            }
         }
     }
 

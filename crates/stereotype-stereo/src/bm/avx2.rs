@@ -15,6 +15,7 @@ use std::arch::x86_64::*;
 use stereotype_core::{Image, ImageViewMut};
 
 use super::{Band, BlockMatchParams, Geometry, Win};
+use crate::cpu::Isa;
 use crate::post;
 use crate::post::RightDisparities;
 
@@ -313,7 +314,7 @@ pub(crate) unsafe fn run_band_mem(
                 },
             );
         }
-        b.lr_finish_row(p, g, row);
+        b.lr_finish_row(Isa::Avx2, p, g, row);
     }
 }
 
@@ -567,6 +568,6 @@ unsafe fn run_band_reg<const N: usize>(
                 },
             );
         }
-        b.lr_finish_row(p, g, row);
+        b.lr_finish_row(Isa::Avx2, p, g, row);
     }
 }

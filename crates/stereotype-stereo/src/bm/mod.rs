@@ -608,7 +608,7 @@ fn run_band<T: AccKernels>(
                 b.note_winner(x, win);
             }
         }
-        b.lr_finish_row(p, g, row);
+        b.lr_finish_row(isa, p, g, row);
     }
 }
 
@@ -655,7 +655,7 @@ impl<T: Acc> Band<T> {
     }
 
     /// The left–right check of a finished row (nothing when it is off).
-    fn lr_finish_row(&mut self, p: &BlockMatchParams, g: &Geometry, row: &mut [f32]) {
+    fn lr_finish_row(&mut self, isa: Isa, p: &BlockMatchParams, g: &Geometry, row: &mut [f32]) {
         let Some(maxdiff) = p.lr_max_diff else {
             return;
         };
@@ -667,7 +667,7 @@ impl<T: Acc> Band<T> {
                 }
             }
         }
-        post::lr_check_row(row, &self.rdisp, maxdiff);
+        post::lr_check_row_isa(isa, row, &self.rdisp, maxdiff);
     }
 }
 

@@ -271,35 +271,63 @@ fn right_update_impl(rc: &mut [u16], rk: &mut [u16], s: &[u16], idx: &[u16]) {
     }
 }
 
-/// Per-row winners of the aggregated costs `s` (`w·nd`): best `k`, its cost, the runner-up
-/// beyond ±1 (into `best`, `minc`, `second`) and the right winners (`rc`, `rk`, reversed index,
-/// `q(x) = roff − x`); `idx` is `0..nd`.
+/// The winners of one aggregated row, per pixel: the best disparity index `k`, its cost, the
+/// smallest cost more than one index away (`u16::MAX` when none), and the costs at `k − 1` and
+/// `k + 1` (0 where `k` is at an end of the range) for the parabola.
+#[derive(Debug, Default)]
+pub(crate) struct Winners {
+    pub(crate) best: Vec<u16>,
+    pub(crate) minc: Vec<u16>,
+    pub(crate) second: Vec<u16>,
+    pub(crate) cm: Vec<u16>,
+    pub(crate) cp: Vec<u16>,
+}
+
+impl Winners {
+    /// Sized for rows `w` pixels wide (every entry is written by [`wta_row`]).
+    pub(crate) fn resize(&mut self, w: usize) {
+        for v in [
+            &mut self.best,
+            &mut self.minc,
+            &mut self.second,
+            &mut self.cm,
+            &mut self.cp,
+        ] {
+            v.resize(w, 0);
+        }
+    }
+
+    pub(crate) fn len(&self) -> usize {
+        self.best.len()
+    }
+}
+
+/// Per-row winners of the aggregated costs `s` (`w·nd`) into `win`, and the right winners
+/// (`rc`, `rk`, reversed index, `q(x) = roff − x`); `idx` is `0..nd`.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn wta_row_impl(
     s: &[u16],
     nd: usize,
-    best: &mut [u16],
-    minc: &mut [u16],
-    second: &mut [u16],
+    win: &mut Winners,
     rc: &mut [u16],
     rk: &mut [u16],
     roff: usize,
     idx: &[u16],
 ) {
-    let w = best.len();
-    for x in 0..w {
+    for x in 0..win.len() {
         let sx = &s[x * nd..(x + 1) * nd];
         let (k, m, s2) = wta_impl(sx);
-        best[x] = k as u16;
-        minc[x] = m;
-        second[x] = s2;
+        win.best[x] = k as u16;
+        win.minc[x] = m;
+        win.second[x] = s2;
+        win.cm[x] = if k > 0 { sx[k - 1] } else { 0 };
+        win.cp[x] = if k + 1 < nd { sx[k + 1] } else { 0 };
         let q = roff - x;
         right_update_impl(&mut rc[q..q + nd], &mut rk[q..q + nd], sx, idx);
     }
 }
 kernels!(wta_row_impl => wta_row_scalar, wta_row_sse41, wta_row_avx2_auto, wta_row_auto;
-    (s: &[u16], nd: usize, best: &mut [u16], minc: &mut [u16], second: &mut [u16], rc: &mut [u16], rk: &mut [u16], roff: usize, idx: &[u16]));
+    (s: &[u16], nd: usize, win: &mut Winners, rc: &mut [u16], rk: &mut [u16], roff: usize, idx: &[u16]));
 
 /// [`wta_row_impl`] at `isa`; at AVX2 the hand-written kernel of `super::simd` (equal output)
 /// when `nd` is a multiple of 16.
@@ -308,9 +336,7 @@ pub(crate) fn wta_row(
     isa: crate::cpu::Isa,
     s: &[u16],
     nd: usize,
-    best: &mut [u16],
-    minc: &mut [u16],
-    second: &mut [u16],
+    win: &mut Winners,
     rc: &mut [u16],
     rk: &mut [u16],
     roff: usize,
@@ -319,10 +345,73 @@ pub(crate) fn wta_row(
     #[cfg(target_arch = "x86_64")]
     if isa == crate::cpu::Isa::Avx2 && nd % 16 == 0 && nd > 0 {
         // SAFETY: an `Isa::Avx2` value is only handed out after probing AVX2.
-        unsafe { super::simd::wta_row_avx2(s, nd, best, minc, second, rc, rk, roff, idx) };
+        unsafe { super::simd::wta_row_avx2(s, nd, win, rc, rk, roff, idx) };
         return;
     }
-    wta_row_auto(isa, s, nd, best, minc, second, rc, rk, roff, idx);
+    wta_row_auto(isa, s, nd, win, rc, rk, roff, idx);
+}
+
+/// What [`finish_row`] applies to the winners.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct FinishRule {
+    /// Number of disparities.
+    pub(crate) nd: usize,
+    /// Smallest disparity, px.
+    pub(crate) min_disparity: i32,
+    /// OpenCV `uniquenessRatio`, 0..=100 (0: off).
+    pub(crate) uniqueness_ratio: u32,
+    /// Parabola sub-pixel refinement.
+    pub(crate) subpixel: bool,
+}
+
+/// The disparities of one row from its winners: NaN where the uniqueness test fails (OpenCV:
+/// some cost more than one disparity away has `S·(100 − ur) < S_min·100`), else
+/// `min_disparity + k`, plus the parabola offset when `k` is inside the range.
+#[inline(always)]
+fn finish_row_impl(win: &Winners, rule: FinishRule, row: &mut [f32]) {
+    finish_row_from(win, rule, row, 0);
+}
+
+/// [`finish_row_impl`] from pixel `x0` on (the AVX2 kernel's tail).
+#[inline(always)]
+pub(crate) fn finish_row_from(win: &Winners, rule: FinishRule, row: &mut [f32], x0: usize) {
+    let ur = rule.uniqueness_ratio;
+    for (x, out) in row.iter_mut().enumerate().take(win.len()).skip(x0) {
+        let (k, m, s2) = (
+            win.best[x] as usize,
+            u32::from(win.minc[x]),
+            u32::from(win.second[x]),
+        );
+        if ur > 0 && s2 != u32::from(u16::MAX) && s2 * (100 - ur) < m * 100 {
+            *out = f32::NAN;
+            continue;
+        }
+        let mut d = (i64::from(rule.min_disparity) + k as i64) as f32;
+        if rule.subpixel && k > 0 && k + 1 < rule.nd {
+            d += crate::post::parabola_offset(f32::from(win.cm[x]), m as f32, f32::from(win.cp[x]));
+        }
+        *out = d;
+    }
+}
+
+/// [`finish_row_impl`] at `isa`: at AVX2 the hand-written eight-pixel kernel of `super::simd`
+/// (equal output bit for bit), the scalar loop otherwise (it does not vectorise: the early
+/// `continue` and the conditional parabola are branches).
+pub(crate) fn finish_row(isa: crate::cpu::Isa, win: &Winners, rule: FinishRule, row: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if isa == crate::cpu::Isa::Avx2 {
+        // SAFETY: an `Isa::Avx2` value is only handed out after probing AVX2.
+        unsafe { super::simd::finish_row_avx2(win, rule, row) };
+        return;
+    }
+    let _ = isa;
+    finish_row_impl(win, rule, row);
+}
+
+/// [`finish_row_impl`] at baseline features (the reference of the tests).
+#[cfg(test)]
+pub(crate) fn finish_row_scalar(win: &Winners, rule: FinishRule, row: &mut [f32]) {
+    finish_row_impl(win, rule, row);
 }
 
 /// Pixel-wise Birchfield–Tomasi dissimilarity of left `l[x]` and right `r[xr]` (grey), clamped
@@ -401,23 +490,19 @@ mod tests {
             );
             let mut buf = vec![SENTINEL; 2 * nds];
             horizontal(isa, &cost, &mut s, nd, 7, &p2, &p2, &zero, &mut buf);
-            let mut best = vec![0u16; w];
-            let (mut mc, mut sc) = (vec![0u16; w], vec![0u16; w]);
+            let mut win = Winners::default();
+            win.resize(w);
             let (mut rc, mut rk) = (vec![u16::MAX; w + nd], vec![0u16; w + nd]);
             let idx: Vec<u16> = (0..nd as u16).collect();
-            wta_row(
-                isa,
-                &s,
-                nd,
-                &mut best,
-                &mut mc,
-                &mut sc,
-                &mut rc,
-                &mut rk,
-                w - 1,
-                &idx,
-            );
-            (cur, cm, s, best, mc, sc, rc, rk)
+            wta_row(isa, &s, nd, &mut win, &mut rc, &mut rk, w - 1, &idx);
+            let Winners {
+                best,
+                minc,
+                second,
+                cm: wm,
+                cp: wp,
+            } = win;
+            (cur, cm, s, best, minc, second, wm, wp, rc, rk)
         };
         let want = run(Isa::Scalar);
         for isa in Isa::available() {

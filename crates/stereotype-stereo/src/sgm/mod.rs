@@ -200,9 +200,7 @@ struct Scratch {
     hbuf: Vec<u16>,
     srow: Vec<u16>,
     vol: Vec<u16>,
-    best: Vec<u16>,
-    minc: Vec<u16>,
-    second: Vec<u16>,
+    win: kernels::Winners,
     rc: Vec<u16>,
     rk: Vec<u16>,
     rdisp: Vec<i32>,
@@ -726,9 +724,7 @@ impl Ctx<'_> {
         let p = &self.p;
         let md = i64::from(p.min_disparity);
         let pad = self.pad();
-        sc.best.resize(w, 0);
-        sc.minc.resize(w, 0);
-        sc.second.resize(w, 0);
+        sc.win.resize(w);
         let rl = 2 * pad + w + nd;
         sc.rc.clear();
         sc.rc.resize(rl, u16::MAX);
@@ -742,33 +738,19 @@ impl Ctx<'_> {
             self.isa,
             s,
             nd,
-            &mut sc.best,
-            &mut sc.minc,
-            &mut sc.second,
+            &mut sc.win,
             &mut sc.rc,
             &mut sc.rk,
             roff,
             &sc.idx,
         );
-        let ur = p.uniqueness_ratio;
-        for x in 0..w {
-            let (k, m, s2) = (
-                sc.best[x] as usize,
-                u32::from(sc.minc[x]),
-                u32::from(sc.second[x]),
-            );
-            // OpenCV: invalid when some far disparity has S·(100 − ur) < minS·100.
-            if ur > 0 && s2 != u32::from(u16::MAX) && s2 * (100 - ur) < m * 100 {
-                row[x] = f32::NAN;
-                continue;
-            }
-            let mut d = (md + k as i64) as f32;
-            if p.subpixel && k > 0 && k + 1 < nd {
-                let sx = &s[x * nd..(x + 1) * nd];
-                d += post::parabola_offset(f32::from(sx[k - 1]), m as f32, f32::from(sx[k + 1]));
-            }
-            row[x] = d;
-        }
+        let rule = kernels::FinishRule {
+            nd,
+            min_disparity: p.min_disparity,
+            uniqueness_ratio: p.uniqueness_ratio,
+            subpixel: p.subpixel,
+        };
+        kernels::finish_row(self.isa, &sc.win, rule, row);
         if let Some(maxdiff) = p.lr_max_diff {
             sc.rdisp.clear();
             sc.rdisp.resize(w, i32::MIN);
@@ -778,7 +760,7 @@ impl Ctx<'_> {
                     sc.rdisp[xr] = (md + i64::from(sc.rk[q])) as i32;
                 }
             }
-            post::lr_check_row(row, &sc.rdisp, maxdiff);
+            post::lr_check_row_isa(self.isa, row, &sc.rdisp, maxdiff);
         }
     }
 }

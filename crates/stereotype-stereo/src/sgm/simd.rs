@@ -14,6 +14,8 @@
 //!   16 `u16` lanes, `down_row8` / `horizontal_bwd8` in 32 `u8` lanes where P2 allows.
 
 use std::arch::x86_64::*;
+
+use super::kernels::{FinishRule, Winners};
 #[cfg(feature = "avx512")]
 use std::sync::OnceLock;
 
@@ -156,21 +158,26 @@ fn hmin16(v: __m256i) -> u16 {
 /// # Safety
 /// The CPU must have AVX2.
 #[target_feature(enable = "avx2")]
-#[allow(clippy::too_many_arguments)]
 pub(crate) unsafe fn wta_row_avx2(
     s: &[u16],
     nd: usize,
-    best: &mut [u16],
-    minc: &mut [u16],
-    second: &mut [u16],
+    win: &mut Winners,
     rc: &mut [u16],
     rk: &mut [u16],
     roff: usize,
     idx: &[u16],
 ) {
-    let w = best.len();
+    let w = win.len();
     assert!(nd % 16 == 0 && nd > 0);
-    assert!(s.len() >= w * nd && minc.len() >= w && second.len() >= w && idx.len() >= nd);
+    assert!(s.len() >= w * nd && idx.len() >= nd);
+    let Winners {
+        best,
+        minc,
+        second,
+        cm,
+        cp,
+    } = win;
+    assert!(minc.len() == w && second.len() == w && cm.len() == w && cp.len() == w);
     // Right winners of x start at q = roff − x ≥ roff − (w − 1) and end below roff + nd.
     assert!(w == 0 || (roff + 1 >= w && roff + nd <= rc.len() && rc.len() == rk.len()));
     let ones = _mm256_set1_epi16(-1);
@@ -222,8 +229,76 @@ pub(crate) unsafe fn wta_row_avx2(
             best[x] = kb as u16;
             minc[x] = mn;
             second[x] = hmin16(v2);
+            // `kb < nd`: the neighbours read are inside this pixel's `nd` sums.
+            cm[x] = if kb > 0 { *sp.add(kb - 1) } else { 0 };
+            cp[x] = if kb + 1 < nd { *sp.add(kb + 1) } else { 0 };
         }
     }
+}
+
+/// [`super::kernels::finish_row`]'s rule in AVX2, eight pixels at a time in `i32` / `f32`
+/// lanes: the uniqueness test as `S₂·(100 − ur) < S·100` in integers (no overflow: both sides
+/// are below 2²³), the parabola with the scalar kernel's operations in the same order (`f32`
+/// division and clamp are correctly rounded, so the result is the same bit for bit), masked
+/// to 0 where it does not apply. The tail runs the scalar kernel.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[target_feature(enable = "avx2")]
+pub(crate) unsafe fn finish_row_avx2(win: &Winners, rule: FinishRule, row: &mut [f32]) {
+    let w = win.len().min(row.len());
+    assert!(rule.nd < 1 << 16 && rule.uniqueness_ratio <= 100);
+    let ur = rule.uniqueness_ratio as i32;
+    let ld = |v: &[u16], x: usize| -> __m256i {
+        // SAFETY: the caller keeps `x + 8 ≤ w ≤ v.len()`.
+        _mm256_cvtepu16_epi32(unsafe { _mm_loadu_si128(v.as_ptr().add(x).cast()) })
+    };
+    let md = _mm256_set1_epi32(rule.min_disparity);
+    let none = _mm256_set1_epi32(i32::from(u16::MAX));
+    let (k100, kur) = (_mm256_set1_epi32(100), _mm256_set1_epi32(100 - ur));
+    let (zero, last) = (
+        _mm256_setzero_si256(),
+        _mm256_set1_epi32(rule.nd as i32 - 1),
+    );
+    let (two, half) = (_mm256_set1_ps(2.0), _mm256_set1_ps(0.5));
+    let nan = _mm256_set1_ps(f32::NAN);
+    let n8 = w / 8 * 8;
+    for x in (0..n8).step_by(8) {
+        let (k, m) = (ld(&win.best, x), ld(&win.minc, x));
+        let mut d = _mm256_cvtepi32_ps(_mm256_add_epi32(md, k));
+        if rule.subpixel {
+            let inner = _mm256_and_si256(_mm256_cmpgt_epi32(k, zero), _mm256_cmpgt_epi32(last, k));
+            let cmf = _mm256_cvtepi32_ps(ld(&win.cm, x));
+            let cpf = _mm256_cvtepi32_ps(ld(&win.cp, x));
+            let mf = _mm256_cvtepi32_ps(m);
+            let denom = _mm256_sub_ps(_mm256_add_ps(cmf, cpf), _mm256_mul_ps(two, mf));
+            let off = _mm256_div_ps(_mm256_sub_ps(cmf, cpf), _mm256_mul_ps(two, denom));
+            let off = _mm256_min_ps(_mm256_max_ps(off, _mm256_sub_ps(zero_ps(), half)), half);
+            let apply = _mm256_and_ps(
+                _mm256_castsi256_ps(inner),
+                _mm256_cmp_ps::<_CMP_GT_OQ>(denom, zero_ps()),
+            );
+            d = _mm256_add_ps(d, _mm256_and_ps(off, apply));
+        }
+        if ur > 0 {
+            let s2 = ld(&win.second, x);
+            let fail = _mm256_andnot_si256(
+                _mm256_cmpeq_epi32(s2, none),
+                _mm256_cmpgt_epi32(_mm256_mullo_epi32(m, k100), _mm256_mullo_epi32(s2, kur)),
+            );
+            d = _mm256_blendv_ps(d, nan, _mm256_castsi256_ps(fail));
+        }
+        // SAFETY: `x + 8 ≤ w ≤ row.len()`.
+        unsafe { _mm256_storeu_ps(row.as_mut_ptr().add(x), d) };
+    }
+    super::kernels::finish_row_from(win, rule, row, n8);
+}
+
+/// An all-zero `f32` vector.
+#[target_feature(enable = "avx2")]
+#[inline]
+fn zero_ps() -> __m256 {
+    _mm256_setzero_ps()
 }
 
 /// [`super::kernels::census_row_scalar`] in AVX2, 32 pixels at a time: each neighbour is one
@@ -1065,6 +1140,61 @@ mod tests {
         }
     }
 
+    /// The AVX2 finish against the scalar rule on random winners: `k` at both ends of the
+    /// range and inside, flat and inverted parabolas (`denom ≤ 0`), runners-up absent
+    /// (`u16::MAX`), equal to and just around the uniqueness threshold, costs up to `u16::MAX`;
+    /// uniqueness 0, 10 and 100, sub-pixel on and off, negative and positive `min_disparity`,
+    /// widths around the 8-pixel chunk.
+    #[test]
+    fn finish_matches_scalar() {
+        if !std::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let mut g = stereotype_testkit::rng(41);
+        for case in 0..300 {
+            let w = case % 37;
+            let nd = [16usize, 64, 128][case % 3];
+            let hi = [40u16, 2000, u16::MAX][case % 3 / 2 + case % 2];
+            let mut win = Winners::default();
+            win.resize(w);
+            for x in 0..w {
+                let k = match g.random_range(0..4) {
+                    0 => 0,
+                    1 => nd - 1,
+                    _ => g.random_range(0..nd),
+                };
+                let m = g.random_range(0..=hi.min(60000));
+                win.best[x] = k as u16;
+                win.minc[x] = m;
+                win.cm[x] = if k > 0 { g.random_range(m..=hi) } else { 0 };
+                win.cp[x] = if k + 1 < nd {
+                    g.random_range(m..=hi)
+                } else {
+                    0
+                };
+                win.second[x] = match g.random_range(0..4) {
+                    0 => u16::MAX,
+                    // Around m·100 / 90 (the threshold at ratio 10).
+                    1 => (u32::from(m) * 100 / 90 + g.random_range(0..3)).min(65534) as u16,
+                    _ => g.random_range(m..=hi),
+                };
+            }
+            let rule = FinishRule {
+                nd,
+                min_disparity: [0, -7, 12][case % 3],
+                uniqueness_ratio: [0, 10, 100, 10][case % 4],
+                subpixel: case % 5 != 0,
+            };
+            let mut want = vec![1.5f32; w + 2];
+            kernels::finish_row_scalar(&win, rule, &mut want);
+            let mut got = vec![1.5f32; w + 2];
+            // SAFETY: probed above.
+            unsafe { finish_row_avx2(&win, rule, &mut got) };
+            let b = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(b(&got), b(&want), "case {case}: {rule:?}");
+        }
+    }
+
     #[test]
     fn wta_matches_scalar() {
         if !std::is_x86_feature_detected!("avx2") {
@@ -1076,22 +1206,34 @@ mod tests {
             let s: Vec<u16> = (0..w * nd).map(|_| g.random_range(0..=hi)).collect();
             let idx: Vec<u16> = (0..nd as u16).collect();
             let roff = w + 3;
+            // Right winners held before the row: mostly none, some beaten and some not (the
+            // kernel must keep an entry that no cost of the row beats strictly).
+            let rl = roff + nd + 5;
+            let rc0: Vec<u16> = (0..rl)
+                .map(|_| match g.random_range(0..3) {
+                    0 => g.random_range(0..=hi),
+                    _ => u16::MAX,
+                })
+                .collect();
+            let rk0: Vec<u16> = (0..rl).map(|_| g.random_range(0..nd as u16)).collect();
             let run = |avx: bool| {
-                let (mut b, mut m, mut s2) = (vec![0u16; w], vec![0u16; w], vec![0u16; w]);
-                let (mut rc, mut rk) = (vec![u16::MAX; roff + nd + 5], vec![0u16; roff + nd + 5]);
+                let mut win = Winners::default();
+                win.resize(w);
+                let (mut rc, mut rk) = (rc0.clone(), rk0.clone());
                 if avx {
                     // SAFETY: probed above.
-                    unsafe {
-                        wta_row_avx2(
-                            &s, nd, &mut b, &mut m, &mut s2, &mut rc, &mut rk, roff, &idx,
-                        )
-                    };
+                    unsafe { wta_row_avx2(&s, nd, &mut win, &mut rc, &mut rk, roff, &idx) };
                 } else {
-                    kernels::wta_row_scalar(
-                        &s, nd, &mut b, &mut m, &mut s2, &mut rc, &mut rk, roff, &idx,
-                    );
+                    kernels::wta_row_scalar(&s, nd, &mut win, &mut rc, &mut rk, roff, &idx);
                 }
-                (b, m, s2, rc, rk)
+                let Winners {
+                    best,
+                    minc,
+                    second,
+                    cm,
+                    cp,
+                } = win;
+                (best, minc, second, cm, cp, rc, rk)
             };
             assert!(run(true) == run(false), "nd {nd} hi {hi}");
         }
