@@ -281,6 +281,8 @@ pub(crate) struct Winners {
     pub(crate) second: Vec<u16>,
     pub(crate) cm: Vec<u16>,
     pub(crate) cp: Vec<u16>,
+    /// Scratch of the AVX2 kernel: the runner-up's lane mask (`2·nd + 16` lanes).
+    pub(crate) near: Vec<u16>,
 }
 
 impl Winners {
@@ -501,6 +503,7 @@ mod tests {
                 second,
                 cm: wm,
                 cp: wp,
+                ..
             } = win;
             (cur, cm, s, best, minc, second, wm, wp, rc, rk)
         };

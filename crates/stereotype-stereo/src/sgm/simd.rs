@@ -153,7 +153,8 @@ fn hmin16(v: __m256i) -> u16 {
     (_mm_cvtsi128_si32(_mm_minpos_epu16(m)) & 0xffff) as u16
 }
 
-/// [`super::kernels::wta_row_scalar`] in AVX2 (`nd` a multiple of 16, as the matcher checks).
+/// [`super::kernels::wta_row_scalar`] in AVX2 (`nd` a multiple of 16, as the matcher checks):
+/// [`wta_row_window`] for up to 128 disparities, else with the right winners updated in memory.
 ///
 /// # Safety
 /// The CPU must have AVX2.
@@ -167,64 +168,149 @@ pub(crate) unsafe fn wta_row_avx2(
     roff: usize,
     idx: &[u16],
 ) {
+    macro_rules! go {
+        ($($n:literal)*) => {
+            match nd / 16 {
+                $( $n => wta_row_window::<$n, true>(s, nd, win, rc, rk, roff, idx), )*
+                _ => wta_row_window::<1, false>(s, nd, win, rc, rk, roff, idx),
+            }
+        };
+    }
+    // SAFETY: AVX2 is this function's precondition; `nd = 16·N` in every `REG` arm.
+    unsafe { go!(1 2 3 4 5 6 7 8) }
+}
+
+/// The per-pixel winners, and the right winners along the diagonals.
+///
+/// Pixel `x` updates the right winners `rc` / `rk` at `q = roff − x … q + nd − 1`, one lane
+/// below the previous pixel's. Read from memory, each vector would overlap two stores the
+/// previous pixel has just made, which the CPU cannot forward (the load waits for them to reach
+/// the cache). With `REG`, the `nd` lanes the pixel touches are kept in `N` register pairs
+/// instead and slide one lane per pixel: the lane entering at `q` is read from memory (no pixel
+/// of this row has written it yet), and the vector holding the lane that leaves (`q + nd`, final
+/// once the previous pixel is done) is stored whole — the lanes below it it also writes are
+/// written again, later, by the pixels that finish them. Without `REG` (more than 128
+/// disparities) the updates go through memory.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn wta_row_window<const N: usize, const REG: bool>(
+    s: &[u16],
+    nd: usize,
+    win: &mut Winners,
+    rc: &mut [u16],
+    rk: &mut [u16],
+    roff: usize,
+    idx: &[u16],
+) {
     let w = win.len();
-    assert!(nd % 16 == 0 && nd > 0);
-    assert!(s.len() >= w * nd && idx.len() >= nd);
+    assert!(nd % 16 == 0 && nd > 0 && idx.len() >= nd && (!REG || nd == 16 * N));
+    assert!(s.len() >= w * nd);
     let Winners {
         best,
         minc,
         second,
         cm,
         cp,
+        near,
     } = win;
     assert!(minc.len() == w && second.len() == w && cm.len() == w && cp.len() == w);
     // Right winners of x start at q = roff − x ≥ roff − (w − 1) and end below roff + nd.
     assert!(w == 0 || (roff + 1 >= w && roff + nd <= rc.len() && rc.len() == rk.len()));
     let ones = _mm256_set1_epi16(-1);
-    let iota = _mm256_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
     let nch = nd / 16;
+    // `near[nd + d − k]` is all ones for |d − k| ≤ 1, zero otherwise: the runner-up's mask for
+    // winner `k` is the window `near[nd − k..][..nd]`.
+    if near.len() != 2 * nd + 16 {
+        near.clear();
+        near.resize(2 * nd + 16, 0);
+        near[nd - 1..=nd + 1].fill(u16::MAX);
+    }
+    let ld = |p: *const u16| -> __m256i {
+        // SAFETY: every caller below reads 16 lanes inside a slice, as its comment says.
+        unsafe { _mm256_loadu_si256(p.cast()) }
+    };
+    // The register window (`REG`): lanes `q .. q + nd` of `rc` / `rk` for the current pixel.
+    let (mut wc, mut wk) = ([ones; N], [_mm256_setzero_si256(); N]);
+    if REG && w > 0 {
+        for j in 0..N {
+            // Lanes `roff + 16j ..` of `rc` / `rk`: `roff + nd ≤ rc.len()` (asserted).
+            wc[j] = ld(rc[roff + 16 * j..].as_ptr());
+            wk[j] = ld(rk[roff + 16 * j..].as_ptr());
+        }
+    }
     for x in 0..w {
         let sp = s[x * nd..(x + 1) * nd].as_ptr();
         let q = roff - x;
-        // SAFETY: `16k + 15 < nd` for `k < nch`: inside `s[x·nd..(x + 1)·nd]` and, at `q`,
-        // inside `rc` / `rk` (`q + nd ≤ roff + nd ≤ rc.len()`, asserted).
+        if REG && x > 0 {
+            // Slide one lane down: lane `q + nd` leaves with the top vector (stored whole at
+            // `q + nd − 15 ≥ 1`, ending at `q + nd + 1 ≤ roff + nd`), lane `q` enters.
+            // SAFETY: both stores write 16 lanes inside `rc` / `rk` (bounds above).
+            unsafe {
+                _mm256_storeu_si256(rc.as_mut_ptr().add(q + nd - 15).cast(), wc[N - 1]);
+                _mm256_storeu_si256(rk.as_mut_ptr().add(q + nd - 15).cast(), wk[N - 1]);
+            }
+            let (ec, ek) = (
+                _mm256_set1_epi16(rc[q] as i16),
+                _mm256_set1_epi16(rk[q] as i16),
+            );
+            let (oc, ok) = (wc, wk);
+            for j in 0..N {
+                let (bc, bk) = if j == 0 {
+                    (ec, ek)
+                } else {
+                    (oc[j - 1], ok[j - 1])
+                };
+                wc[j] =
+                    _mm256_alignr_epi8::<14>(oc[j], _mm256_permute2x128_si256::<0x21>(bc, oc[j]));
+                wk[j] =
+                    _mm256_alignr_epi8::<14>(ok[j], _mm256_permute2x128_si256::<0x21>(bk, ok[j]));
+            }
+        }
+        // SAFETY: `16k + 15 < nd` for `k < nch`: inside `s[x·nd..(x + 1)·nd]`, `idx` (`≥ nd`
+        // lanes, asserted) and, at `q`, inside `rc` / `rk` (`q + nd ≤ roff + nd ≤ rc.len()`,
+        // asserted); the `near` windows as noted below (`near` has `2·nd + 16` lanes).
         unsafe {
             let rcp = rc.as_mut_ptr().add(q);
             let rkp = rk.as_mut_ptr().add(q);
             let mut vmin = ones;
             for k in 0..nch {
                 let o = 16 * k;
-                let a = _mm256_loadu_si256(sp.add(o).cast());
+                let a = ld(sp.add(o));
                 vmin = _mm256_min_epu16(vmin, a);
-                let cur = _mm256_loadu_si256(rcp.add(o).cast());
-                // a < cur (unsigned) ⇔ max(a, cur) ≠ a: then the winner index is k·16 + lane.
-                let ge = _mm256_cmpeq_epi16(_mm256_max_epu16(a, cur), a);
-                let id = _mm256_add_epi16(iota, _mm256_set1_epi16(o as i16));
-                let old = _mm256_loadu_si256(rkp.add(o).cast());
-                _mm256_storeu_si256(rkp.add(o).cast(), _mm256_blendv_epi8(id, old, ge));
-                _mm256_storeu_si256(rcp.add(o).cast(), _mm256_min_epu16(a, cur));
+                let id = ld(idx.as_ptr().add(o));
+                if REG {
+                    // a < cur (unsigned) ⇔ max(a, cur) ≠ a: then the winner index is k·16 + lane.
+                    let ge = _mm256_cmpeq_epi16(_mm256_max_epu16(a, wc[k]), a);
+                    wk[k] = _mm256_blendv_epi8(id, wk[k], ge);
+                    wc[k] = _mm256_min_epu16(a, wc[k]);
+                } else {
+                    let cur = ld(rcp.add(o));
+                    let ge = _mm256_cmpeq_epi16(_mm256_max_epu16(a, cur), a);
+                    let old = ld(rkp.add(o));
+                    _mm256_storeu_si256(rkp.add(o).cast(), _mm256_blendv_epi8(id, old, ge));
+                    _mm256_storeu_si256(rcp.add(o).cast(), _mm256_min_epu16(a, cur));
+                }
             }
             let mn = hmin16(vmin);
             let mv = _mm256_set1_epi16(mn as i16);
             let mut kb = 0usize;
             for k in 0..nch {
-                let a = _mm256_loadu_si256(sp.add(16 * k).cast());
-                let m = _mm256_movemask_epi8(_mm256_cmpeq_epi16(a, mv)) as u32;
+                let m = _mm256_movemask_epi8(_mm256_cmpeq_epi16(ld(sp.add(16 * k)), mv)) as u32;
                 if m != 0 {
                     kb = 16 * k + (m.trailing_zeros() / 2) as usize;
                     break;
                 }
             }
-            // Runner-up: the minimum with lanes kb − 1 ..= kb + 1 masked to u16::MAX.
+            // Runner-up: the minimum with lanes kb − 1 ..= kb + 1 masked to u16::MAX. The
+            // window `near[nd − kb + o..][..16]` lies in `1 ..= 2·nd − 1` (`kb < nd`, `o ≤ nd − 16`).
             let mut v2 = ones;
+            let np = near.as_ptr().add(nd - kb);
             for k in 0..nch {
                 let o = 16 * k;
-                let a = _mm256_loadu_si256(sp.add(o).cast());
-                let id = _mm256_add_epi16(iota, _mm256_set1_epi16(o as i16));
-                // |id − kb| ≤ 1 ⇔ id − (kb − 1) ∈ {0, 1, 2} (unsigned; kb − 1 may wrap to −1).
-                let rel = _mm256_sub_epi16(id, _mm256_set1_epi16((kb as i16).wrapping_sub(1)));
-                let near = _mm256_cmpeq_epi16(_mm256_min_epu16(rel, _mm256_set1_epi16(2)), rel);
-                v2 = _mm256_min_epu16(v2, _mm256_or_si256(a, near));
+                v2 = _mm256_min_epu16(v2, _mm256_or_si256(ld(sp.add(o)), ld(np.add(o))));
             }
             best[x] = kb as u16;
             minc[x] = mn;
@@ -232,6 +318,17 @@ pub(crate) unsafe fn wta_row_avx2(
             // `kb < nd`: the neighbours read are inside this pixel's `nd` sums.
             cm[x] = if kb > 0 { *sp.add(kb - 1) } else { 0 };
             cp[x] = if kb + 1 < nd { *sp.add(kb + 1) } else { 0 };
+        }
+    }
+    if REG && w > 0 {
+        // The last pixel's window, lanes `q .. q + nd` with `q = roff − (w − 1)`.
+        let q = roff + 1 - w;
+        for j in 0..N {
+            // SAFETY: `q + 16j + 16 ≤ q + nd ≤ rc.len()`.
+            unsafe {
+                _mm256_storeu_si256(rc.as_mut_ptr().add(q + 16 * j).cast(), wc[j]);
+                _mm256_storeu_si256(rk.as_mut_ptr().add(q + 16 * j).cast(), wk[j]);
+            }
         }
     }
 }
@@ -1201,7 +1298,13 @@ mod tests {
             return;
         }
         let mut g = stereotype_testkit::rng(18);
-        for (nd, hi) in [(16usize, 5u16), (48, 40), (128, 3), (64, u16::MAX)] {
+        for (nd, hi) in [
+            (16usize, 5u16),
+            (48, 40),
+            (128, 3),
+            (64, u16::MAX),
+            (160, 50),
+        ] {
             let w = 29;
             let s: Vec<u16> = (0..w * nd).map(|_| g.random_range(0..=hi)).collect();
             let idx: Vec<u16> = (0..nd as u16).collect();
@@ -1232,6 +1335,7 @@ mod tests {
                     second,
                     cm,
                     cp,
+                    ..
                 } = win;
                 (best, minc, second, cm, cp, rc, rk)
             };
