@@ -18,7 +18,9 @@ pub(crate) const SENTINEL8: u8 = u8::MAX;
 
 /// Census bits of one row: bit `b` is set when the `b`-th neighbour of the 9×7 window (row
 /// major, centre skipped) is darker than the centre. `rows` are the 7 rows `y−3..=y+3` of the
-/// image padded by 4 replicated columns on each side; `out.len()` is the image width.
+/// image padded by 4 replicated columns on each side, each grey value stored as `v ^ 0x80`
+/// (so that "darker" is a signed byte compare, one instruction in AVX2, see
+/// [`flip_grey`]); `out.len()` is the image width.
 #[inline(always)]
 fn census_row_impl(rows: &[&[u8]; 7], out: &mut [u64]) {
     let w = out.len();
@@ -32,11 +34,17 @@ fn census_row_impl(rows: &[&[u8]; 7], out: &mut [u64]) {
             }
             let nb = &row[dx..dx + w];
             for ((o, &n), &c) in out.iter_mut().zip(nb).zip(centre) {
-                *o |= u64::from(n < c) << bit;
+                *o |= u64::from((n as i8) < (c as i8)) << bit;
             }
             bit += 1;
         }
     }
+}
+/// A grey value as the census rows store it: `v ^ 0x80`, so that `a < b` (unsigned) is
+/// `flip_grey(a) as i8 < flip_grey(b) as i8`.
+#[inline]
+pub(crate) fn flip_grey(v: u8) -> u8 {
+    v ^ 0x80
 }
 kernels!(census_row_impl => census_row_scalar, census_row_sse41, census_row_avx2_auto, census_row_auto;
     (rows: &[&[u8]; 7], out: &mut [u64]));

@@ -344,10 +344,13 @@ fn census(isa: Isa, img: &ImageView<'_, u8>, padded: &mut Vec<u8>, out: &mut Vec
     for py in 0..h + 6 {
         let y = py.saturating_sub(3).min(h - 1);
         let src = img.row(y);
+        // Stored flipped (`kernels::flip_grey`): the census kernels compare signed bytes.
         let dst = &mut padded[py * pw..(py + 1) * pw];
-        dst[..4].fill(src[0]);
-        dst[4..4 + w].copy_from_slice(src);
-        dst[4 + w..].fill(src[w - 1]);
+        dst[..4].fill(kernels::flip_grey(src[0]));
+        for (d, &v) in dst[4..4 + w].iter_mut().zip(src) {
+            *d = kernels::flip_grey(v);
+        }
+        dst[4 + w..].fill(kernels::flip_grey(src[w - 1]));
     }
     out.resize(w * h, 0);
     let padded = &*padded;

@@ -399,7 +399,7 @@ fn zero_ps() -> __m256 {
 }
 
 /// [`super::kernels::census_row_scalar`] in AVX2, 32 pixels at a time: each neighbour is one
-/// byte compare of 32 pixels; eight neighbours OR into one byte (bits `8g ..= 8g + 7` of the
+/// signed byte compare of 32 pixels (the rows hold flipped grey values); eight neighbours OR into one byte (bits `8g ..= 8g + 7` of the
 /// census word); the eight byte vectors are transposed into 32 little-endian `u64`s. The tail
 /// (`w mod 32` pixels) runs the scalar kernel.
 ///
@@ -425,10 +425,10 @@ pub(crate) unsafe fn census_row_avx2(rows: &[&[u8]; 7], out: &mut [u64]) {
                         continue;
                     }
                     let n = _mm256_loadu_si256(row.as_ptr().add(x0 + dx).cast());
-                    // n < c (unsigned) ⇔ max(n, c) ≠ n.
-                    let ge = _mm256_cmpeq_epi8(_mm256_max_epu8(n, c), n);
+                    // The rows hold `v ^ 0x80`: n < c (grey) ⇔ c > n (signed bytes).
+                    let lt = _mm256_cmpgt_epi8(c, n);
                     let b = _mm256_set1_epi8((1u8 << (bit % 8)) as i8);
-                    g[bit / 8] = _mm256_or_si256(g[bit / 8], _mm256_andnot_si256(ge, b));
+                    g[bit / 8] = _mm256_or_si256(g[bit / 8], _mm256_and_si256(lt, b));
                     bit += 1;
                 }
             }
@@ -1230,6 +1230,21 @@ mod tests {
             let r: [&[u8]; 7] = std::array::from_fn(|k| &rows[k][..]);
             let mut want = vec![0u64; w];
             kernels::census_row_scalar(&r, &mut want);
+            // The definition on the grey values the flipped rows stand for: bit b (row-major
+            // neighbour b, centre skipped) set when that neighbour is darker.
+            for (x, &cw) in want.iter().enumerate() {
+                let grey = |dy: usize, dx: usize| rows[dy][x + dx] ^ 0x80;
+                let mut bit = 0;
+                for dy in 0..7 {
+                    for dx in 0..9 {
+                        if (dy, dx) != (3, 4) {
+                            let set = cw >> bit & 1 == 1;
+                            assert_eq!(set, grey(dy, dx) < grey(3, 4), "w {w} x {x} bit {bit}");
+                            bit += 1;
+                        }
+                    }
+                }
+            }
             let mut got = vec![7u64; w];
             // SAFETY: probed above.
             unsafe { census_row_avx2(&r, &mut got) };
