@@ -660,10 +660,27 @@ impl Ctx<'_> {
                 // `nd = 32·n`, `n ≤ 4`, and `p1 < p2 ≤ 192` (adaptive penalties are at most
                 // `p2`); `dirs` has 1 or 3 directions; the byte buffers have the sizes the
                 // kernels assert (set in `band`).
+                // The byte kernels keep a row's partial sums in their pair order; the pass
+                // that completes the row (not the down pass of a two-pass mode) writes them in
+                // disparity order.
+                let last = !write || self.p.paths.up().is_empty();
                 unsafe {
-                    simd::down_row8(n, horiz, cost, paths, dirs, p1, p2, pf, first, s, mode);
+                    simd::down_row8(
+                        n,
+                        horiz,
+                        cost,
+                        paths,
+                        dirs,
+                        p1,
+                        p2,
+                        pf,
+                        first,
+                        s,
+                        mode,
+                        last && !horiz,
+                    );
                     if horiz {
-                        simd::horizontal_bwd8(n, cost, s, p1, pb);
+                        simd::horizontal_bwd8(n, cost, s, p1, pb, last);
                     }
                 }
                 break 'fused true;

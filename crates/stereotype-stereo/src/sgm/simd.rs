@@ -727,14 +727,69 @@ fn shifted8<const N: usize>(h: &[__m256i; N], k: usize, sent: __m256i) -> (__m25
     )
 }
 
-/// `v`'s 32 `u8` lanes widened to two `u16` vectors (lanes 0..16, 16..32).
+/// The byte kernels keep a row's partial sums in *pair order*: within each block of 32
+/// disparities, the first 16 `u16` lanes hold disparities `0..8` and `16..24` and the second
+/// `8..16` and `24..32` — what the in-lane byte unpacks give, so that adding byte path costs
+/// into `u16` sums takes no lane-crossing shuffle. The pass that writes a row's final sums
+/// stores them in disparity order ([`disparity_order`]).
+///
+/// The `u16` sums of byte vectors `a` and `b`, lane by lane, in pair order
+/// (`maddubs` of the interleaved bytes with ones: `a + b ≤ 510`, no saturation).
 #[target_feature(enable = "avx2")]
 #[inline]
-fn widen(v: __m256i) -> (__m256i, __m256i) {
+fn sum_pair(a: __m256i, b: __m256i) -> (__m256i, __m256i) {
+    let ones = _mm256_set1_epi8(1);
     (
-        _mm256_cvtepu8_epi16(_mm256_castsi256_si128(v)),
-        _mm256_cvtepu8_epi16(_mm256_extracti128_si256::<1>(v)),
+        _mm256_maddubs_epi16(_mm256_unpacklo_epi8(a, b), ones),
+        _mm256_maddubs_epi16(_mm256_unpackhi_epi8(a, b), ones),
     )
+}
+
+/// The byte vector `a` widened to `u16`, in pair order.
+#[target_feature(enable = "avx2")]
+#[inline]
+fn widen_pair_order(a: __m256i) -> (__m256i, __m256i) {
+    let z = _mm256_setzero_si256();
+    (_mm256_unpacklo_epi8(a, z), _mm256_unpackhi_epi8(a, z))
+}
+
+/// Two pair-order vectors (one block of 32 disparities) in disparity order.
+#[target_feature(enable = "avx2")]
+#[inline]
+fn disparity_order(lo: __m256i, hi: __m256i) -> (__m256i, __m256i) {
+    (
+        _mm256_permute2x128_si256::<0x20>(lo, hi),
+        _mm256_permute2x128_si256::<0x31>(lo, hi),
+    )
+}
+
+/// Adds the pair-order block `(lo, hi)` into the 32 sums at `so` by `mode` (pair order in
+/// memory; disparity order once `last`).
+///
+/// # Safety
+/// `so` must point to 32 writable `u16` lanes.
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn store_sums(so: *mut u16, lo: __m256i, hi: __m256i, mode: SumMode, last: bool) {
+    // SAFETY: 32 lanes at `so`, the caller's contract.
+    unsafe {
+        let (p0, p1) = (so.cast::<__m256i>(), so.add(16).cast::<__m256i>());
+        let (lo, hi) = match mode {
+            SumMode::None => return,
+            SumMode::Write => (lo, hi),
+            SumMode::Add => (
+                _mm256_adds_epu16(_mm256_loadu_si256(p0), lo),
+                _mm256_adds_epu16(_mm256_loadu_si256(p1), hi),
+            ),
+        };
+        let (lo, hi) = if last {
+            disparity_order(lo, hi)
+        } else {
+            (lo, hi)
+        };
+        _mm256_storeu_si256(p0, lo);
+        _mm256_storeu_si256(p1, hi);
+    }
 }
 
 /// The path buffers of the byte kernels: per direction the previous and current row's path
@@ -754,7 +809,9 @@ pub(crate) struct BytePaths<'a> {
 
 /// [`down_row_avx2`] with the path costs in 32 `u8` lanes: the same recurrence, the same sums
 /// (`u16`), bit for bit, when `p2 + 63 ≤ 255` (costs are ≤ 63, adaptive penalties ≤ `p2`), as
-/// the caller checks. Half the path-cost memory and twice the lanes per instruction.
+/// the caller checks. Half the path-cost memory and twice the lanes per instruction. The sums
+/// in `s` are read (`Add`) in pair order ([`sum_pair`]) and written in pair order, or in
+/// disparity order when `last` (the pass that completes the row).
 ///
 /// # Safety
 /// The CPU must have AVX2; `nd = 32·N`, `1 ≤ D ≤ 3`; `p1 < p2[·] ≤ 192`.
@@ -770,6 +827,7 @@ pub(crate) unsafe fn down_row8_avx2<const N: usize, const D: usize, const HORIZ:
     first: bool,
     s: &mut [u16],
     mode: SumMode,
+    last: bool,
 ) {
     let BytePaths {
         prev,
@@ -824,43 +882,39 @@ pub(crate) unsafe fn down_row8_avx2<const N: usize, const D: usize, const HORIZ:
             // `o + 34 ≤ nds`; the store at `1 + o` ends by `o + 33 ≤ nds`; `s` holds `w·nd`.
             unsafe {
                 let c = _mm256_loadu_si256(cx.add(o).cast());
-                let mut lo = _mm256_setzero_si256();
-                let mut hi = _mm256_setzero_si256();
+                // This pixel's path costs for the block (at most 3 + 1 vectors).
+                let mut v = [_mm256_setzero_si256(); 4];
                 for i in 0..D {
                     let a = _mm256_loadu_si256(lp[i].add(o).cast());
                     let b = _mm256_loadu_si256(lp[i].add(o + 1).cast());
                     let e = _mm256_loadu_si256(lp[i].add(o + 2).cast());
-                    let v = step32(a, b, e, c, p1v, mv[i], p2v[i]);
-                    _mm256_storeu_si256(cp[i].add(1 + o).cast(), v);
-                    mn[i] = _mm256_min_epu8(mn[i], v);
-                    let (vl, vh) = widen(v);
-                    (lo, hi) = if i == 0 {
-                        (vl, vh)
-                    } else {
-                        (_mm256_add_epi16(lo, vl), _mm256_add_epi16(hi, vh))
-                    };
+                    v[i] = step32(a, b, e, c, p1v, mv[i], p2v[i]);
+                    _mm256_storeu_si256(cp[i].add(1 + o).cast(), v[i]);
+                    mn[i] = _mm256_min_epu8(mn[i], v[i]);
                 }
                 if HORIZ {
                     let (a, e) = shifted8(&h, k, sent);
-                    let v = step32(a, h[k], e, c, p1v, hm, p2h);
-                    hn[k] = v;
-                    hmn = _mm256_min_epu8(hmn, v);
-                    let (vl, vh) = widen(v);
-                    lo = _mm256_add_epi16(lo, vl);
-                    hi = _mm256_add_epi16(hi, vh);
+                    let hv = step32(a, h[k], e, c, p1v, hm, p2h);
+                    hn[k] = hv;
+                    hmn = _mm256_min_epu8(hmn, hv);
+                    v[D] = hv;
                 }
-                let so = sp.add(x * nd + o).cast::<__m256i>();
-                let so2 = sp.add(x * nd + o + 16).cast::<__m256i>();
-                match mode {
-                    SumMode::None => {}
-                    SumMode::Write => {
-                        _mm256_storeu_si256(so, lo);
-                        _mm256_storeu_si256(so2, hi);
+                if mode != SumMode::None {
+                    // Pairs by `maddubs`, an odd one out widened; in pair order.
+                    let n = D + usize::from(HORIZ);
+                    let (mut lo, mut hi) = if n == 1 {
+                        widen_pair_order(v[0])
+                    } else {
+                        sum_pair(v[0], v[1])
+                    };
+                    if n == 3 {
+                        let (l2, h2) = widen_pair_order(v[2]);
+                        (lo, hi) = (_mm256_add_epi16(lo, l2), _mm256_add_epi16(hi, h2));
+                    } else if n == 4 {
+                        let (l2, h2) = sum_pair(v[2], v[3]);
+                        (lo, hi) = (_mm256_add_epi16(lo, l2), _mm256_add_epi16(hi, h2));
                     }
-                    SumMode::Add => {
-                        _mm256_storeu_si256(so, _mm256_adds_epu16(_mm256_loadu_si256(so), lo));
-                        _mm256_storeu_si256(so2, _mm256_adds_epu16(_mm256_loadu_si256(so2), hi));
-                    }
+                    store_sums(sp.add(x * nd + o), lo, hi, mode, last);
                 }
             }
         }
@@ -875,7 +929,8 @@ pub(crate) unsafe fn down_row8_avx2<const N: usize, const D: usize, const HORIZ:
 }
 
 /// [`horizontal_bwd_avx2`] with the path costs in 32 `u8` lanes (exact under the bound of
-/// [`down_row8_avx2`]).
+/// [`down_row8_avx2`]); `s` in pair order, left in pair order or, when `last`, in disparity
+/// order.
 ///
 /// # Safety
 /// The CPU must have AVX2; `32·N` disparities; `p1 < p2b[·] ≤ 192`.
@@ -885,6 +940,7 @@ pub(crate) unsafe fn horizontal_bwd8_avx2<const N: usize>(
     s: &mut [u16],
     p1: u16,
     p2b: &[u16],
+    last: bool,
 ) {
     let nd = 32 * N;
     let w = p2b.len();
@@ -907,11 +963,8 @@ pub(crate) unsafe fn horizontal_bwd8_avx2<const N: usize>(
                 let v = step32(a, h[k], e, c, p1v, hm, p2h);
                 hn[k] = v;
                 hmn = _mm256_min_epu8(hmn, v);
-                let (vl, vh) = widen(v);
-                let so = sx.add(32 * k).cast::<__m256i>();
-                let so2 = sx.add(32 * k + 16).cast::<__m256i>();
-                _mm256_storeu_si256(so, _mm256_adds_epu16(_mm256_loadu_si256(so), vl));
-                _mm256_storeu_si256(so2, _mm256_adds_epu16(_mm256_loadu_si256(so2), vh));
+                let (vl, vh) = widen_pair_order(v);
+                store_sums(sx.add(32 * k), vl, vh, SumMode::Add, last);
             }
         }
         h = hn;
@@ -937,15 +990,16 @@ pub(crate) unsafe fn down_row8(
     first: bool,
     s: &mut [u16],
     mode: SumMode,
+    last: bool,
 ) {
     macro_rules! go {
         ($($n:literal)*) => {
             match (n, dx.len(), horiz) {
                 $(
-                    ($n, 1, false) => down_row8_avx2::<$n, 1, false>(cost, paths, dx, p1, p2, p2f, first, s, mode),
-                    ($n, 1, true) => down_row8_avx2::<$n, 1, true>(cost, paths, dx, p1, p2, p2f, first, s, mode),
-                    ($n, 3, false) => down_row8_avx2::<$n, 3, false>(cost, paths, dx, p1, p2, p2f, first, s, mode),
-                    ($n, 3, true) => down_row8_avx2::<$n, 3, true>(cost, paths, dx, p1, p2, p2f, first, s, mode),
+                    ($n, 1, false) => down_row8_avx2::<$n, 1, false>(cost, paths, dx, p1, p2, p2f, first, s, mode, last),
+                    ($n, 1, true) => down_row8_avx2::<$n, 1, true>(cost, paths, dx, p1, p2, p2f, first, s, mode, last),
+                    ($n, 3, false) => down_row8_avx2::<$n, 3, false>(cost, paths, dx, p1, p2, p2f, first, s, mode, last),
+                    ($n, 3, true) => down_row8_avx2::<$n, 3, true>(cost, paths, dx, p1, p2, p2f, first, s, mode, last),
                 )*
                 _ => unreachable!("byte SGM rows: nd / 32 = {n} paths {}", dx.len()),
             }
@@ -960,11 +1014,18 @@ pub(crate) unsafe fn down_row8(
 /// # Safety
 /// As [`horizontal_bwd8_avx2`]; `n` in `1..=4` (else it panics).
 #[target_feature(enable = "avx2")]
-pub(crate) unsafe fn horizontal_bwd8(n: usize, cost: &[u8], s: &mut [u16], p1: u16, p2b: &[u16]) {
+pub(crate) unsafe fn horizontal_bwd8(
+    n: usize,
+    cost: &[u8],
+    s: &mut [u16],
+    p1: u16,
+    p2b: &[u16],
+    last: bool,
+) {
     macro_rules! go {
         ($($n:literal)*) => {
             match n {
-                $( $n => horizontal_bwd8_avx2::<$n>(cost, s, p1, p2b), )*
+                $( $n => horizontal_bwd8_avx2::<$n>(cost, s, p1, p2b, last), )*
                 _ => unreachable!("byte SGM rows: nd / 32 = {n}"),
             }
         };
@@ -1060,6 +1121,30 @@ mod tests {
         }
     }
 
+    /// `v` (`nd` sums per pixel, disparity order) in the byte kernels' pair order.
+    fn to_pair_order(v: &[u16], nd: usize) -> Vec<u16> {
+        let mut out = v.to_vec();
+        for (o, i) in out.chunks_exact_mut(32).zip(v.chunks_exact(32)) {
+            for j in 0..8 {
+                (o[j], o[8 + j], o[16 + j], o[24 + j]) = (i[j], i[16 + j], i[8 + j], i[24 + j]);
+            }
+        }
+        assert_eq!(v.len() % nd, 0);
+        out
+    }
+
+    /// The inverse of [`to_pair_order`].
+    fn from_pair_order(v: &[u16], nd: usize) -> Vec<u16> {
+        let mut out = v.to_vec();
+        for (o, i) in out.chunks_exact_mut(32).zip(v.chunks_exact(32)) {
+            for j in 0..8 {
+                (o[j], o[16 + j], o[8 + j], o[24 + j]) = (i[j], i[8 + j], i[16 + j], i[24 + j]);
+            }
+        }
+        assert_eq!(v.len() % nd, 0);
+        out
+    }
+
     /// The byte kernels against the 16-bit fused kernels on random rows at the bound
     /// (`p2 = 192`, costs up to 63, previous path costs up to `p2 + 63 = 255`), every width
     /// `N`, 1 and 3 directions, with and without the horizontal path, writing and adding.
@@ -1074,11 +1159,15 @@ mod tests {
         for n in 1..=4usize {
             let nd = 32 * n;
             let nds = nd + 2;
-            for (d, horiz, mode, first) in [
-                (1usize, false, SumMode::Write, false),
-                (3, true, SumMode::Add, false),
-                (3, false, SumMode::None, false),
-                (1, true, SumMode::Write, true),
+            for (d, horiz, mode, first, last) in [
+                (1usize, false, SumMode::Write, false, false),
+                (1, false, SumMode::Write, false, true),
+                (3, true, SumMode::Add, false, false),
+                (3, true, SumMode::Add, false, true),
+                (3, false, SumMode::Add, false, true),
+                (3, false, SumMode::None, false, true),
+                (1, true, SumMode::Write, true, true),
+                (1, true, SumMode::Add, false, false),
             ] {
                 let (p1, p2max) = (g.random_range(1..40u16), 192u16);
                 let cost: Vec<u8> = (0..w * nd).map(|_| g.random_range(0..=63)).collect();
@@ -1137,7 +1226,7 @@ mod tests {
                 let mut cur8: [Vec<u8>; 3] =
                     std::array::from_fn(|_| vec![kernels::SENTINEL8; w * nds]);
                 let mut cur_min8: [Vec<u8>; 3] = std::array::from_fn(|_| vec![0; w]);
-                let mut got = s0.clone();
+                let mut got;
                 let dx = if d == 1 { &dxs[1..2] } else { &dxs[..] };
                 // SAFETY: AVX2 probed above; sizes as the kernels assert.
                 unsafe {
@@ -1165,15 +1254,33 @@ mod tests {
                         cur_min: &mut cur_min8,
                         zero: &zero8,
                     };
+                    // The byte kernels keep partial sums in pair order: the word kernels'
+                    // starting sums go in reordered; what comes out is in disparity order
+                    // when the last kernel was told so (and wrote), else in pair order.
+                    got = to_pair_order(&s0, nd);
                     down_row8(
-                        n, horiz, &cost, paths, dx, p1, &p2, &p2f, first, &mut got, mode,
+                        n,
+                        horiz,
+                        &cost,
+                        paths,
+                        dx,
+                        p1,
+                        &p2,
+                        &p2f,
+                        first,
+                        &mut got,
+                        mode,
+                        last && !horiz,
                     );
                     if horiz {
                         horizontal_bwd(2 * n, &cost, &mut want, p1, &p2b);
-                        horizontal_bwd8(n, &cost, &mut got, p1, &p2b);
+                        horizontal_bwd8(n, &cost, &mut got, p1, &p2b, last);
                     }
                 }
-                let what = format!("nd {nd} dirs {d} horiz {horiz} first {first}");
+                if !(last && mode != SumMode::None) {
+                    got = from_pair_order(&got, nd);
+                }
+                let what = format!("nd {nd} dirs {d} horiz {horiz} first {first} last {last}");
                 assert_eq!(got, want, "{what}: sums");
                 for i in 0..d {
                     assert_eq!(
