@@ -154,7 +154,9 @@ fn hmin16(v: __m256i) -> u16 {
 }
 
 /// [`super::kernels::wta_row_scalar`] in AVX2 (`nd` a multiple of 16, as the matcher checks):
-/// [`wta_row_window`] for up to 128 disparities, else with the right winners updated in memory.
+/// [`wta_row_window`] with the register window for up to 96 disparities, else with the right
+/// winners updated in memory (1280×720, 1 thread: the window is 5 % faster at 96 disparities,
+/// even at 112, and 3 % slower at 128, where its 16 vectors spill).
 ///
 /// # Safety
 /// The CPU must have AVX2.
@@ -177,7 +179,7 @@ pub(crate) unsafe fn wta_row_avx2(
         };
     }
     // SAFETY: AVX2 is this function's precondition; `nd = 16·N` in every `REG` arm.
-    unsafe { go!(1 2 3 4 5 6 7 8) }
+    unsafe { go!(1 2 3 4 5 6) }
 }
 
 /// The per-pixel winners, and the right winners along the diagonals.
@@ -188,9 +190,9 @@ pub(crate) unsafe fn wta_row_avx2(
 /// the cache). With `REG`, the `nd` lanes the pixel touches are kept in `N` register pairs
 /// instead and slide one lane per pixel: the lane entering at `q` is read from memory (no pixel
 /// of this row has written it yet), and the vector holding the lane that leaves (`q + nd`, final
-/// once the previous pixel is done) is stored whole — the lanes below it it also writes are
-/// written again, later, by the pixels that finish them. Without `REG` (more than 128
-/// disparities) the updates go through memory.
+/// once the previous pixel is done) is stored whole — the other lanes that store writes are
+/// written again, later, by the pixels that finish them. Without `REG` the updates go
+/// through memory.
 ///
 /// # Safety
 /// The CPU must have AVX2.
