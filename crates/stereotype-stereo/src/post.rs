@@ -199,6 +199,8 @@ struct RunBand {
     parent: Vec<u32>,
     /// Pixels of each band-local root (0 for other runs).
     size: Vec<u32>,
+    /// Scratch of [`row_runs_isa`].
+    masks: Vec<u64>,
 }
 
 /// Rows per band of the parallel speckle labelling (fixed: the partition, hence the output, is
@@ -272,8 +274,125 @@ fn join_rows(
     }
 }
 
+/// [`row_runs`] with the kernel `isa` allows (the same runs): at AVX2, the run starts and ends of
+/// 64 pixels at a time as bit masks from vector compares, then one loop step per run, where the
+/// scalar loop takes a data-dependent branch per pixel (a disparity map's holes make those
+/// unpredictable). `masks` is scratch.
+fn row_runs_isa(
+    isa: Isa,
+    v: &[f32],
+    max_diff: f32,
+    runs: &mut Vec<(u32, u32)>,
+    masks: &mut Vec<u64>,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if isa == Isa::Avx2 {
+        // SAFETY: an `Isa::Avx2` value is only handed out after probing AVX2.
+        unsafe { row_runs_avx2(v, max_diff, runs, masks) };
+        return;
+    }
+    let _ = (isa, masks);
+    row_runs(v, max_diff, runs);
+}
+
+/// [`row_runs`] in AVX2. Pixel `x` *continues* a run when `|v[x] − v[x − 1]| ≤ max_diff` (the
+/// scalar loop's test, the same `f32` operations, so NaN and infinities behave alike); a run
+/// starts at every valid pixel that does not continue one and ends before the next pixel that
+/// does not continue it. Per 64 pixels: the valid mask `V` and the continue mask `C`, then
+/// starts `V & !C` and (inclusive) ends `V & !C'`, `C'` the continue mask of the next pixels.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn row_runs_avx2(
+    v: &[f32],
+    max_diff: f32,
+    runs: &mut Vec<(u32, u32)>,
+    masks: &mut Vec<u64>,
+) {
+    use std::arch::x86_64::*;
+    let w = v.len();
+    let words = w.div_ceil(64);
+    // masks[2i], masks[2i + 1]: valid and continue bits of pixels 64i .. 64i + 64.
+    masks.clear();
+    masks.resize(2 * words + 2, 0);
+    let cont = |x: usize| x > 0 && (v[x] - v[x - 1]).abs() <= max_diff;
+    let absmask = _mm256_castsi256_ps(_mm256_set1_epi32(i32::MAX));
+    let md = _mm256_set1_ps(max_diff);
+    // Pixel 0 never continues; pixels 1 ..= 8·n8 − 1 … in chunks of 8 from x = 1 (each chunk
+    // reads v[x − 1 .. x + 8]), the rest by the scalar test.
+    let mut x = 1;
+    while x + 8 <= w {
+        // SAFETY: `x ≥ 1` and `x + 8 ≤ w`: both loads read inside `v`.
+        let (a, p) = unsafe {
+            (
+                _mm256_loadu_ps(v.as_ptr().add(x)),
+                _mm256_loadu_ps(v.as_ptr().add(x - 1)),
+            )
+        };
+        let c = _mm256_cmp_ps::<_CMP_LE_OQ>(_mm256_and_ps(_mm256_sub_ps(a, p), absmask), md);
+        let cm = _mm256_movemask_ps(c) as u64;
+        // x .. x + 8 may straddle two words.
+        let (wi, b) = (x / 64, x % 64);
+        masks[2 * wi + 1] |= cm << b;
+        if b > 56 {
+            masks[2 * wi + 3] |= cm >> (64 - b);
+        }
+        x += 8;
+    }
+    for x in x..w {
+        if cont(x) {
+            masks[2 * (x / 64) + 1] |= 1 << (x % 64);
+        }
+    }
+    let mut x = 0;
+    while x + 8 <= w {
+        // SAFETY: `x + 8 ≤ w`.
+        let a = unsafe { _mm256_loadu_ps(v.as_ptr().add(x)) };
+        let vm = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_ORD_Q>(a, a)) as u64;
+        masks[2 * (x / 64)] |= vm << (x % 64);
+        x += 8;
+    }
+    for x in x..w {
+        if !v[x].is_nan() {
+            masks[2 * (x / 64)] |= 1 << (x % 64);
+        }
+    }
+    let mut open = None;
+    for i in 0..words {
+        let (vm, cm) = (masks[2 * i], masks[2 * i + 1]);
+        // The next word's bit 0 continues pixel 64i + 63 (0 past the row: `masks` has a spare
+        // pair of words).
+        let next = cm >> 1 | (masks[2 * i + 3] & 1) << 63;
+        let (mut st, mut en) = (vm & !cm, vm & !next);
+        let base = (64 * i) as u32;
+        loop {
+            let s = match open {
+                Some(s) => s,
+                None => {
+                    if st == 0 {
+                        break;
+                    }
+                    let s = base + st.trailing_zeros();
+                    st &= st - 1;
+                    s
+                }
+            };
+            if en == 0 {
+                open = Some(s);
+                break;
+            }
+            runs.push((s, base + en.trailing_zeros() + 1));
+            en &= en - 1;
+            open = None;
+        }
+    }
+}
+
 /// Runs, band-local union–find and band-local sizes of rows `y0..y0 + rows` of `disp`.
 fn label_band(
+    isa: Isa,
     disp: &ImageViewMut<'_, f32>,
     y0: usize,
     rows: usize,
@@ -284,7 +403,7 @@ fn label_band(
     b.row_start.clear();
     for y in y0..y0 + rows {
         b.row_start.push(b.runs.len() as u32);
-        row_runs(disp.row(y), max_diff, &mut b.runs);
+        row_runs_isa(isa, disp.row(y), max_diff, &mut b.runs, &mut b.masks);
     }
     b.row_start.push(b.runs.len() as u32);
     let n = b.runs.len();
@@ -337,6 +456,7 @@ pub fn speckle_filter(
     // inside one component; union–find over the runs per fixed row band in parallel, then the
     // band seams are merged on the band roots, then every small component's runs become NaN.
     let nbands = h.div_ceil(SPECKLE_BAND);
+    let isa = crate::cpu::isa();
     let SpeckleScratch {
         bands,
         parent,
@@ -348,7 +468,7 @@ pub fn speckle_filter(
         let view = &*disp;
         bands.par_iter_mut().enumerate().for_each(|(b, band)| {
             let y0 = b * SPECKLE_BAND;
-            label_band(view, y0, SPECKLE_BAND.min(h - y0), max_diff_px, band);
+            label_band(isa, view, y0, SPECKLE_BAND.min(h - y0), max_diff_px, band);
         });
     }
     // Global union–find on band roots: sizes first, then the seams.
@@ -779,6 +899,41 @@ mod tests {
                 lr_check_row_isa(isa, &mut got, &right, max_diff);
                 let b = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
                 assert_eq!(b(&got), b(&want), "case {case} {isa:?}");
+            }
+        }
+    }
+
+    /// The AVX2 run extraction against the scalar loop: rows of every width around the 8-pixel
+    /// chunk and the 64-pixel word, with NaN holes, infinities, steps just inside and outside
+    /// the tolerance, and tolerances 0, 1 and 2.5.
+    #[test]
+    fn row_runs_kernels_agree() {
+        use rand::RngExt;
+        let mut g = stereotype_testkit::rng(43);
+        for case in 0..600 {
+            let w = case % 203;
+            let max_diff = [0.0f32, 1.0, 2.5][case % 3];
+            let mut v = Vec::with_capacity(w);
+            let mut cur = 10.0f32;
+            for _ in 0..w {
+                cur = match g.random_range(0..12) {
+                    0 | 1 => f32::NAN,
+                    2 if case % 5 == 0 => [f32::INFINITY, -f32::INFINITY][case % 2],
+                    3 => cur + max_diff,
+                    4 => cur + max_diff + 0.25,
+                    5 => g.random_range(0.0f32..60.0),
+                    _ if cur.is_nan() || cur.is_infinite() => 20.0,
+                    _ => cur + g.random_range(-1.0f32..1.0),
+                };
+                v.push(cur);
+            }
+            let mut want = Vec::new();
+            row_runs(&v, max_diff, &mut want);
+            for isa in Isa::available() {
+                let (mut got, mut masks) = (vec![(7, 7)], Vec::new());
+                got.clear();
+                row_runs_isa(isa, &v, max_diff, &mut got, &mut masks);
+                assert_eq!(got, want, "case {case} w {w} {isa:?}");
             }
         }
     }
