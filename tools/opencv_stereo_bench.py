@@ -2,7 +2,8 @@
 """Side-by-side speed of `stereotype bench stereo` and OpenCV's StereoBM / StereoSGBM.
 
 Same grey pair, same disparity count, same thread count, one process after the other in one
-session; each figure is the median of --runs timed runs after one warm-up. Parameters match
+session; each figure is the median of --runs timed runs after one warm-up (with --rounds N,
+the best of N such medians, OpenCV and ours alternated). Parameters match
 shared/tools/opencv_stereo_eval.py (BM: block 15, uniqueness 15, texture 10, speckle 100/2,
 disp12MaxDiff 1; SGBM: block 5, P1 = 8·25, P2 = 32·25, uniqueness 10, speckle 100/2,
 disp12MaxDiff 1, which always includes OpenCV's 3×3 median) and ours do the same
@@ -62,6 +63,9 @@ def main():
     ap.add_argument("--kinds", default="bm,sgbm,3way,hh")
     ap.add_argument("--hh-widths", default="640", help="MODE_HH is slow: only these widths")
     ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--rounds", type=int, default=1,
+                    help="alternate OpenCV and ours this many times per cell and keep each side's "
+                         "best median (a shared, noisy host slows whole stretches of runs)")
     ap.add_argument("--md")
     a = ap.parse_args()
     rows = []
@@ -74,8 +78,10 @@ def main():
                 for kind in a.kinds.split(","):
                     if kind == "hh" and str(w) not in a.hh_widths.split(","):
                         continue
-                    cv = cv_time(cv_matcher(kind, nd), L, R, a.runs)
-                    us = ours_time(a.bin, l, r, kind, nd, th, a.runs)
+                    cv, us = float("inf"), float("inf")
+                    for _ in range(a.rounds):
+                        cv = min(cv, cv_time(cv_matcher(kind, nd), L, R, a.runs))
+                        us = min(us, ours_time(a.bin, l, r, kind, nd, th, a.runs))
                     row = dict(size=f"{w}x{SIZES[w]}", ndisp=nd, threads=th, kind=kind, opencv_ms=cv,
                                ours_ms=us, speedup=cv / us)
                     rows.append(row)
