@@ -58,11 +58,13 @@ fn lr_keeps(x: usize, v: f32, right: &[i32], max_diff: u32) -> bool {
             return false;
         }
         let r = right[xr as usize];
-        r != i32::MIN && (i64::from(r) - d).abs() > i64::from(max_diff)
+        r != i32::MIN && i64::from(r).abs_diff(d) > u64::from(max_diff)
     };
+    // Saturating: an infinite disparity points outside the row (and so is kept, as it has no
+    // right pixel to disagree with).
     let (lo, hi) = floor_ceil(v);
     let x = x as i64;
-    !(fails(x - lo, lo) && fails(x - hi, hi))
+    !(fails(x.saturating_sub(lo), lo) && fails(x.saturating_sub(hi), hi))
 }
 
 /// [`lr_check_row`] with the best kernel `isa` allows (equal output): at AVX2, eight pixels at
@@ -165,11 +167,15 @@ pub enum RightDisparities {
     LeftWinners,
 }
 
-/// `(v.floor(), v.ceil())` as integers without libm calls, exact for finite `|v| < 2^23`
-/// (disparities are far smaller).
+/// `(v.floor(), v.ceil())` as integers without libm calls: exact for finite `|v| < 2^23`
+/// (disparities are far smaller); larger values are integers already and infinities saturate
+/// (`as i64`), so nothing overflows. NaN gives `(0, 0)` (callers skip NaN).
 #[inline]
 fn floor_ceil(v: f32) -> (i64, i64) {
     let t = v as i64;
+    if !(v.abs() < 8_388_608.0) {
+        return (t, t);
+    }
     let lo = if (t as f32) > v { t - 1 } else { t };
     let hi = if (lo as f32) < v { lo + 1 } else { lo };
     (lo, hi)
@@ -853,7 +859,10 @@ mod tests {
     fn floor_ceil_equals_libm() {
         use rand::RngExt;
         let mut r = stereotype_testkit::rng(31);
-        let mut vs: Vec<f32> = vec![0.0, -0.0, 0.5, -0.5, 1.0, -1.0, 255.75, -256.25, 1e6];
+        let mut vs: Vec<f32> = vec![
+            0.0, -0.0, 0.5, -0.5, 1.0, -1.0, 255.75, -256.25, 1e6, 1e9, -3e12,
+        ];
+        vs.extend([f32::INFINITY, f32::NEG_INFINITY]);
         vs.extend((0..5000).map(|_| r.random_range(-512.0f32..512.0)));
         vs.extend((0..500).map(|_| r.random_range(-512i32..512) as f32));
         for v in vs {
