@@ -173,7 +173,7 @@ pub enum RightDisparities {
 #[inline]
 fn floor_ceil(v: f32) -> (i64, i64) {
     let t = v as i64;
-    if !(v.abs() < 8_388_608.0) {
+    if v.is_nan() || v.abs() >= 8_388_608.0 {
         return (t, t);
     }
     let lo = if (t as f32) > v { t - 1 } else { t };
