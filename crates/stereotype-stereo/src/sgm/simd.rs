@@ -230,17 +230,16 @@ unsafe fn wta_row_window<const N: usize, const REG: bool>(
         near.resize(2 * nd + 16, 0);
         near[nd - 1..=nd + 1].fill(u16::MAX);
     }
-    let ld = |p: *const u16| -> __m256i {
-        // SAFETY: every caller below reads 16 lanes inside a slice, as its comment says.
-        unsafe { _mm256_loadu_si256(p.cast()) }
-    };
     // The register window (`REG`): lanes `q .. q + nd` of `rc` / `rk` for the current pixel.
     let (mut wc, mut wk) = ([ones; N], [_mm256_setzero_si256(); N]);
     if REG && w > 0 {
         for j in 0..N {
-            // Lanes `roff + 16j ..` of `rc` / `rk`: `roff + nd ≤ rc.len()` (asserted).
-            wc[j] = ld(rc[roff + 16 * j..].as_ptr());
-            wk[j] = ld(rk[roff + 16 * j..].as_ptr());
+            // SAFETY: lanes `roff + 16j .. roff + 16j + 16 ≤ roff + nd ≤ rc.len() = rk.len()`
+            // (asserted).
+            unsafe {
+                wc[j] = ld(rc.as_ptr().add(roff + 16 * j));
+                wk[j] = ld(rk.as_ptr().add(roff + 16 * j));
+            }
         }
     }
     for x in 0..w {
@@ -335,6 +334,17 @@ unsafe fn wta_row_window<const N: usize, const REG: bool>(
     }
 }
 
+/// Sixteen `u16` lanes at `p`.
+///
+/// # Safety
+/// `p` must point at 16 readable `u16`s.
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn ld(p: *const u16) -> __m256i {
+    // SAFETY: the caller's contract; `loadu` has no alignment need.
+    unsafe { _mm256_loadu_si256(p.cast()) }
+}
+
 /// [`super::kernels::finish_row`]'s rule in AVX2, eight pixels at a time in `i32` / `f32`
 /// lanes: the uniqueness test as `S₂·(100 − ur) < S·100` in integers (no overflow: both sides
 /// are below 2²³), the parabola with the scalar kernel's operations in the same order (`f32`
@@ -349,8 +359,9 @@ pub(crate) unsafe fn finish_row_avx2(win: &Winners, rule: FinishRule, row: &mut 
     assert!(rule.nd < 1 << 16 && rule.uniqueness_ratio <= 100);
     let ur = rule.uniqueness_ratio as i32;
     let ld = |v: &[u16], x: usize| -> __m256i {
-        // SAFETY: the caller keeps `x + 8 ≤ w ≤ v.len()`.
-        _mm256_cvtepu16_epi32(unsafe { _mm_loadu_si128(v.as_ptr().add(x).cast()) })
+        let v = &v[x..x + 8];
+        // SAFETY: `v` holds the 8 lanes read (the slice above is bounds-checked).
+        _mm256_cvtepu16_epi32(unsafe { _mm_loadu_si128(v.as_ptr().cast()) })
     };
     let md = _mm256_set1_epi32(rule.min_disparity);
     let none = _mm256_set1_epi32(i32::from(u16::MAX));
