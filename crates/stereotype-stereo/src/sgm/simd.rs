@@ -1134,27 +1134,16 @@ mod tests {
         }
     }
 
-    /// `v` (`nd` sums per pixel, disparity order) in the byte kernels' pair order.
-    fn to_pair_order(v: &[u16], nd: usize) -> Vec<u16> {
+    /// `v` (sums of whole 32-disparity blocks) between disparity order and the byte kernels'
+    /// pair order: the middle two quarters of each block swap places, so the map is its own
+    /// inverse.
+    fn swap_pair_order(v: &[u16]) -> Vec<u16> {
+        assert_eq!(v.len() % 32, 0);
         let mut out = v.to_vec();
         for (o, i) in out.chunks_exact_mut(32).zip(v.chunks_exact(32)) {
-            for j in 0..8 {
-                (o[j], o[8 + j], o[16 + j], o[24 + j]) = (i[j], i[16 + j], i[8 + j], i[24 + j]);
-            }
+            o[8..16].copy_from_slice(&i[16..24]);
+            o[16..24].copy_from_slice(&i[8..16]);
         }
-        assert_eq!(v.len() % nd, 0);
-        out
-    }
-
-    /// The inverse of [`to_pair_order`].
-    fn from_pair_order(v: &[u16], nd: usize) -> Vec<u16> {
-        let mut out = v.to_vec();
-        for (o, i) in out.chunks_exact_mut(32).zip(v.chunks_exact(32)) {
-            for j in 0..8 {
-                (o[j], o[16 + j], o[8 + j], o[24 + j]) = (i[j], i[8 + j], i[16 + j], i[24 + j]);
-            }
-        }
-        assert_eq!(v.len() % nd, 0);
         out
     }
 
@@ -1270,7 +1259,7 @@ mod tests {
                     // The byte kernels keep partial sums in pair order: the word kernels'
                     // starting sums go in reordered; what comes out is in disparity order
                     // when the last kernel was told so (and wrote), else in pair order.
-                    got = to_pair_order(&s0, nd);
+                    got = swap_pair_order(&s0);
                     down_row8(
                         n,
                         horiz,
@@ -1291,7 +1280,7 @@ mod tests {
                     }
                 }
                 if !(last && mode != SumMode::None) {
-                    got = from_pair_order(&got, nd);
+                    got = swap_pair_order(&got);
                 }
                 let what = format!("nd {nd} dirs {d} horiz {horiz} first {first} last {last}");
                 assert_eq!(got, want, "{what}: sums");
