@@ -185,14 +185,16 @@ pub(crate) unsafe fn wta_row_avx2(
 /// The per-pixel winners, and the right winners along the diagonals.
 ///
 /// Pixel `x` updates the right winners `rc` / `rk` at `q = roff − x … q + nd − 1`, one lane
-/// below the previous pixel's. Read from memory, each vector would overlap two stores the
-/// previous pixel has just made, which the CPU cannot forward (the load waits for them to reach
-/// the cache). With `REG`, the `nd` lanes the pixel touches are kept in `N` register pairs
-/// instead and slide one lane per pixel: the lane entering at `q` is read from memory (no pixel
-/// of this row has written it yet), and the vector holding the lane that leaves (`q + nd`, final
-/// once the previous pixel is done) is stored whole — the other lanes that store writes are
-/// written again, later, by the pixels that finish them. Without `REG` the updates go
-/// through memory.
+/// below the previous pixel's. Through memory that is two loads and two stores per vector, and
+/// each load overlaps two stores the previous pixel has just made (which a CPU cannot forward).
+/// With `REG`, the `nd` lanes the pixel touches are kept in `N` register pairs instead and
+/// slide one lane per pixel (two shuffles per vector): the lane entering at `q` is read from
+/// memory (no pixel of this row has written it yet), and the vector holding the lane that
+/// leaves (`q + nd`, final once the previous pixel is done) is stored whole — the other lanes
+/// that store writes are written again, later, by the pixels that finish them. Measured 5 %
+/// faster per frame at 64 and 96 disparities (a variant keeping four copies in memory by
+/// `x mod 4`, which removes the overlap but not the loads, gained nothing). Without `REG` the
+/// updates go through memory.
 ///
 /// # Safety
 /// The CPU must have AVX2.
