@@ -39,7 +39,12 @@ pub(crate) fn first_eq<T: Copy + PartialEq>(s: &[T], v: T) -> Option<usize> {
 /// the right pixel `x − d` has no disparity or one within `max_diff` of it — OpenCV's
 /// `disp12MaxDiff` rule (`calib3d/src/stereosgbm.cpp`).
 pub fn lr_check_row(left: &mut [f32], right: &[i32], max_diff: u32) {
-    for (x, v) in left.iter_mut().enumerate() {
+    lr_check_from(left, 0, right, max_diff);
+}
+
+/// [`lr_check_row`] on the pixels `x0..` of `left` (the AVX2 kernel's scalar chunks).
+fn lr_check_from(left: &mut [f32], x0: usize, right: &[i32], max_diff: u32) {
+    for (x, v) in left.iter_mut().enumerate().skip(x0) {
         if !lr_keeps(x, *v, right, max_diff) {
             *v = f32::NAN;
         }
@@ -129,11 +134,7 @@ unsafe fn lr_check_row_avx2(left: &mut [f32], right: &[i32], max_diff: u32) {
         let valid = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_ORD_Q>(v, v));
         let huge = _mm256_cmp_ps::<_CMP_GE_OQ>(_mm256_and_ps(v, absmask), big);
         if _mm256_movemask_ps(huge) != 0 {
-            for (i, e) in left[x0..x0 + 8].iter_mut().enumerate() {
-                if !lr_keeps(x0 + i, *e, right, max_diff) {
-                    *e = f32::NAN;
-                }
-            }
+            lr_check_from(&mut left[..x0 + 8], x0, right, max_diff);
         } else {
             let lo = _mm256_cvtps_epi32(_mm256_floor_ps(v));
             let hi = _mm256_cvtps_epi32(_mm256_ceil_ps(v));
@@ -147,11 +148,7 @@ unsafe fn lr_check_row_avx2(left: &mut [f32], right: &[i32], max_diff: u32) {
         xs = _mm256_add_epi32(xs, step);
         x0 += 8;
     }
-    for (x, v) in left.iter_mut().enumerate().skip(n8) {
-        if !lr_keeps(x, *v, right, max_diff) {
-            *v = f32::NAN;
-        }
-    }
+    lr_check_from(left, n8, right, max_diff);
 }
 
 /// Which right-image disparities the left–right check compares the left map with.

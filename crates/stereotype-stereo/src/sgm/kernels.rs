@@ -374,15 +374,10 @@ pub(crate) struct FinishRule {
     pub(crate) subpixel: bool,
 }
 
-/// The disparities of one row from its winners: NaN where the uniqueness test fails (OpenCV:
-/// some cost more than one disparity away has `S·(100 − ur) < S_min·100`), else
-/// `min_disparity + k`, plus the parabola offset when `k` is inside the range.
-#[inline(always)]
-fn finish_row_impl(win: &Winners, rule: FinishRule, row: &mut [f32]) {
-    finish_row_from(win, rule, row, 0);
-}
-
-/// [`finish_row_impl`] from pixel `x0` on (the AVX2 kernel's tail).
+/// The disparities of one row from its winners, pixels `x0..` (all of them from 0; the AVX2
+/// kernel's tail from its last chunk): NaN where the uniqueness test fails (OpenCV: some cost
+/// more than one disparity away has `S·(100 − ur) < S_min·100`), else `min_disparity + k`,
+/// plus the parabola offset when `k` is inside the range. The reference of the AVX2 kernel.
 #[inline(always)]
 pub(crate) fn finish_row_from(win: &Winners, rule: FinishRule, row: &mut [f32], x0: usize) {
     let ur = rule.uniqueness_ratio;
@@ -404,7 +399,7 @@ pub(crate) fn finish_row_from(win: &Winners, rule: FinishRule, row: &mut [f32], 
     }
 }
 
-/// [`finish_row_impl`] at `isa`: at AVX2 the hand-written eight-pixel kernel of `super::simd`
+/// [`finish_row_from`] (from pixel 0) at `isa`: at AVX2 the hand-written eight-pixel kernel of `super::simd`
 /// (equal output bit for bit), the scalar loop otherwise (it does not vectorise: the early
 /// `continue` and the conditional parabola are branches).
 pub(crate) fn finish_row(isa: crate::cpu::Isa, win: &Winners, rule: FinishRule, row: &mut [f32]) {
@@ -415,13 +410,7 @@ pub(crate) fn finish_row(isa: crate::cpu::Isa, win: &Winners, rule: FinishRule, 
         return;
     }
     let _ = isa;
-    finish_row_impl(win, rule, row);
-}
-
-/// [`finish_row_impl`] at baseline features (the reference of the tests).
-#[cfg(test)]
-pub(crate) fn finish_row_scalar(win: &Winners, rule: FinishRule, row: &mut [f32]) {
-    finish_row_impl(win, rule, row);
+    finish_row_from(win, rule, row, 0);
 }
 
 /// Pixel-wise Birchfield–Tomasi dissimilarity of left `l[x]` and right `r[xr]` (grey), clamped

@@ -1409,7 +1409,7 @@ mod tests {
                 subpixel: case % 5 != 0,
             };
             let mut want = vec![1.5f32; w + 2];
-            kernels::finish_row_scalar(&win, rule, &mut want);
+            kernels::finish_row_from(&win, rule, &mut want, 0);
             let mut got = vec![1.5f32; w + 2];
             // SAFETY: probed above.
             unsafe { finish_row_avx2(&win, rule, &mut got) };
