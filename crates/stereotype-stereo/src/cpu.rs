@@ -5,11 +5,17 @@
 //! an AVX2 build (`#[target_feature]`, so LLVM vectorises the same loops with wider lanes), and a
 //! dispatcher that picks one from the [`Isa`] probed at run time. Because the source is shared,
 //! integer outputs are identical by construction; the tests still compare them.
+//!
+//! [`Isa::Avx512`] adds hand-written 512-bit kernels where they were measured faster (BM's band,
+//! SGM's Hamming costs); every other kernel runs its AVX2 build at that level.
 
 use std::sync::OnceLock;
 
 /// The instruction-set level a kernel runs with.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+///
+/// The levels are ordered: each one includes the ones before it, so `isa >= Isa::Avx2` asks
+/// whether AVX2 kernels may run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Isa {
     /// Baseline target features only (the reference).
     Scalar,
@@ -17,6 +23,8 @@ pub enum Isa {
     Sse41,
     /// AVX2 (256-bit lanes).
     Avx2,
+    /// AVX2 plus AVX-512 F, BW and VL (512-bit lanes and mask registers).
+    Avx512,
 }
 
 impl Isa {
@@ -31,6 +39,12 @@ impl Isa {
             }
             if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("popcnt") {
                 v.push(Isa::Avx2);
+                if std::is_x86_feature_detected!("avx512f")
+                    && std::is_x86_feature_detected!("avx512bw")
+                    && std::is_x86_feature_detected!("avx512vl")
+                {
+                    v.push(Isa::Avx512);
+                }
             }
         }
         v
@@ -78,10 +92,11 @@ macro_rules! kernels {
         pub(crate) fn $disp(isa: $crate::cpu::Isa, $($a: $t),*) $(-> $r)? {
             #[cfg(target_arch = "x86_64")]
             match isa {
-                $crate::cpu::Isa::Avx2 => {
-                    // SAFETY: an `Isa::Avx2` value is only handed out by `Isa::available`/`isa`
-                    // after `is_x86_feature_detected!("avx2")` and `("popcnt")` returned true; the
-                    // body is safe, bounds-checked Rust, so the CPU feature is the only requirement.
+                $crate::cpu::Isa::Avx2 | $crate::cpu::Isa::Avx512 => {
+                    // SAFETY: an `Isa::Avx2` or `Isa::Avx512` value is only handed out by
+                    // `Isa::available`/`isa` after `is_x86_feature_detected!("avx2")` and
+                    // `("popcnt")` returned true; the body is safe, bounds-checked Rust, so the
+                    // CPU feature is the only requirement.
                     return unsafe { $avx($($a),*) };
                 }
                 $crate::cpu::Isa::Sse41 => {

@@ -77,7 +77,7 @@ fn lr_keeps(x: usize, v: f32, right: &[i32], max_diff: u32) -> bool {
 /// (NaN, bounds, the two tests) mispredict on real disparity maps; the vector form has none.
 pub(crate) fn lr_check_row_isa(isa: Isa, left: &mut [f32], right: &[i32], max_diff: u32) {
     #[cfg(target_arch = "x86_64")]
-    if isa == Isa::Avx2 && max_diff <= 1 << 30 {
+    if isa >= Isa::Avx2 && max_diff <= 1 << 30 {
         // SAFETY: an `Isa::Avx2` value is only handed out after probing AVX2.
         unsafe { lr_check_row_avx2(left, right, max_diff) };
         return;
@@ -289,7 +289,7 @@ fn row_runs_isa(
     masks: &mut Vec<u64>,
 ) {
     #[cfg(target_arch = "x86_64")]
-    if isa == Isa::Avx2 {
+    if isa >= Isa::Avx2 {
         // SAFETY: an `Isa::Avx2` value is only handed out after probing AVX2.
         unsafe { row_runs_avx2(v, max_diff, runs, masks) };
         return;

@@ -47,7 +47,7 @@ static EXCLUDE: Exclude = {
 /// the rest of the workspace's SIMD code; callable only from AVX2 code).
 #[target_feature(enable = "avx2")]
 #[inline]
-fn hmin16(v: __m256i) -> u16 {
+pub(super) fn hmin16(v: __m256i) -> u16 {
     let m = _mm_min_epu16(_mm256_castsi256_si128(v), _mm256_extracti128_si256::<1>(v));
     (_mm_cvtsi128_si32(_mm_minpos_epu16(m)) & 0xffff) as u16
 }
@@ -321,7 +321,7 @@ pub(crate) unsafe fn run_band_mem(
 /// Everything of a band before the first row's fused pass: buffer sizes, NaN rows, and the
 /// column sums of rows `ylo − half .. ylo + half − 1`. Returns `(ylo, yhi, rstart)`, or `None`
 /// when the band has no output row.
-fn band_setup(
+pub(super) fn band_setup(
     p: &BlockMatchParams,
     g: &Geometry,
     pf_l: &Image<u8>,
@@ -365,7 +365,7 @@ fn band_setup(
 }
 
 /// Row `y` of the prefiltered right image with `pad` replicated pixels on each side.
-fn fill_padded(dst: &mut [u8], pf_r: &Image<u8>, y: usize, pad: usize) {
+pub(super) fn fill_padded(dst: &mut [u8], pf_r: &Image<u8>, y: usize, pad: usize) {
     let src = pf_r.row(y);
     let w = src.len();
     dst[..pad].fill(src[0]);

@@ -11,6 +11,8 @@
 
 #[cfg(target_arch = "x86_64")]
 mod avx2;
+#[cfg(target_arch = "x86_64")]
+mod avx512;
 mod kernels;
 
 use rayon::prelude::*;
@@ -273,7 +275,14 @@ impl BlockMatcher {
                 .zip(self.bands16.par_iter_mut())
                 .for_each(|((y0, mut o), band)| {
                     #[cfg(target_arch = "x86_64")]
-                    if isa == Isa::Avx2 {
+                    if isa >= Isa::Avx512 && avx512::fits(&geo) {
+                        // SAFETY: `Isa::Avx512` is only held after `Isa::available` probed
+                        // AVX-512F and AVX-512BW; `fits` was checked.
+                        unsafe { avx512::run_band_u16(&p, &geo, pf_l, pf_r, y0, &mut o, band) };
+                        return;
+                    }
+                    #[cfg(target_arch = "x86_64")]
+                    if isa >= Isa::Avx2 {
                         // SAFETY: `Isa::Avx2` is only held after `Isa::available` probed AVX2.
                         unsafe { avx2::run_band_u16(&p, &geo, pf_l, pf_r, y0, &mut o, band) };
                         return;

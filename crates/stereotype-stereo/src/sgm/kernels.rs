@@ -53,7 +53,7 @@ kernels!(census_row_impl => census_row_scalar, census_row_sse41, census_row_avx2
 /// (equal output).
 pub(crate) fn census_row(isa: crate::cpu::Isa, rows: &[&[u8]; 7], out: &mut [u64]) {
     #[cfg(target_arch = "x86_64")]
-    if isa == crate::cpu::Isa::Avx2 {
+    if isa >= crate::cpu::Isa::Avx2 {
         // SAFETY: an `Isa::Avx2` value is only handed out after probing AVX2.
         unsafe { super::simd::census_row_avx2(rows, out) };
         return;
@@ -78,9 +78,9 @@ fn hamming_row_impl(cl: &[u64], crr: &[u64], off: usize, nd: usize, cost: &mut [
 kernels!(hamming_row_impl => hamming_row_scalar, hamming_row_sse41, hamming_row_avx2_auto, hamming_row_auto;
     (cl: &[u64], crr: &[u64], off: usize, nd: usize, cost: &mut [u8]));
 
-/// [`hamming_row_impl`] at `isa`; at AVX2 the hand-written kernels of `super::simd` (equal
-/// output): with the `avx512` feature on a CPU with AVX-512 VPOPCNTDQ the `VPOPCNTQ` one,
-/// otherwise for `nd` a multiple of 32 the nibble-table one.
+/// [`hamming_row_impl`] at `isa`; from AVX2 up the hand-written kernels of `super::simd` (equal
+/// output): at `Isa::Avx512` on a CPU with AVX-512 VPOPCNTDQ the `VPOPCNTQ` one, otherwise for
+/// `nd` a multiple of 32 the nibble-table one.
 pub(crate) fn hamming_row(
     isa: crate::cpu::Isa,
     cl: &[u64],
@@ -89,14 +89,14 @@ pub(crate) fn hamming_row(
     nd: usize,
     cost: &mut [u8],
 ) {
-    #[cfg(all(target_arch = "x86_64", feature = "avx512"))]
-    if isa == crate::cpu::Isa::Avx2 && super::simd::has_vpopcntdq() {
+    #[cfg(target_arch = "x86_64")]
+    if isa >= crate::cpu::Isa::Avx512 && super::simd::has_vpopcntdq() {
         // SAFETY: `has_vpopcntdq` probed AVX-512F and VPOPCNTDQ.
         unsafe { super::simd::hamming_row_avx512(cl, crr, off, nd, cost) };
         return;
     }
     #[cfg(target_arch = "x86_64")]
-    if isa == crate::cpu::Isa::Avx2 && nd % 32 == 0 {
+    if isa >= crate::cpu::Isa::Avx2 && nd % 32 == 0 {
         // SAFETY: an `Isa::Avx2` value is only handed out after probing AVX2.
         unsafe { super::simd::hamming_row_avx2(cl, crr, off, nd, cost) };
         return;
@@ -353,7 +353,7 @@ pub(crate) fn wta_row(
     idx: &[u16],
 ) {
     #[cfg(target_arch = "x86_64")]
-    if isa == crate::cpu::Isa::Avx2 && nd % 16 == 0 && nd > 0 {
+    if isa >= crate::cpu::Isa::Avx2 && nd % 16 == 0 && nd > 0 {
         // SAFETY: an `Isa::Avx2` value is only handed out after probing AVX2.
         unsafe { super::simd::wta_row_avx2(s, nd, win, rc, rk, roff, idx) };
         return;
@@ -404,7 +404,7 @@ pub(crate) fn finish_row_from(win: &Winners, rule: FinishRule, row: &mut [f32], 
 /// `continue` and the conditional parabola are branches).
 pub(crate) fn finish_row(isa: crate::cpu::Isa, win: &Winners, rule: FinishRule, row: &mut [f32]) {
     #[cfg(target_arch = "x86_64")]
-    if isa == crate::cpu::Isa::Avx2 {
+    if isa >= crate::cpu::Isa::Avx2 {
         // SAFETY: an `Isa::Avx2` value is only handed out after probing AVX2.
         unsafe { super::simd::finish_row_avx2(win, rule, row) };
         return;

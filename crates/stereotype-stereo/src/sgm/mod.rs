@@ -393,7 +393,7 @@ impl Ctx<'_> {
     /// `nd / 16` when the hand-written fused path passes run (AVX2, 16..=128 disparities).
     fn fused_chunks(&self) -> Option<usize> {
         #[cfg(target_arch = "x86_64")]
-        if self.isa == Isa::Avx2 && self.nd % 16 == 0 && (1..=8).contains(&(self.nd / 16)) {
+        if self.isa >= Isa::Avx2 && self.nd % 16 == 0 && (1..=8).contains(&(self.nd / 16)) {
             return Some(self.nd / 16);
         }
         None
@@ -404,7 +404,7 @@ impl Ctx<'_> {
     /// result equals the 16-bit kernels' bit for bit.
     fn byte_chunks(&self) -> Option<usize> {
         #[cfg(target_arch = "x86_64")]
-        if self.isa == Isa::Avx2
+        if self.isa >= Isa::Avx2
             && self.nd % 32 == 0
             && (1..=4).contains(&(self.nd / 32))
             && self.p.p2 + 63 <= 255

@@ -1,11 +1,10 @@
 //! Hand-written x86-64 SGM kernels, each a drop-in for the `_scalar` kernel of the same name
 //! in [`super::kernels`] (same arguments, same output bit for bit; `tests` compares them):
 //!
-//! - `hamming_row`: AVX-512 `VPOPCNTQ` (8 census words per instruction) when the crate is built
-//!   with the `avx512` feature (AVX-512 intrinsics need Rust ≥ 1.89, above the workspace MSRV
-//!   1.85) and the CPU has AVX-512F + VPOPCNTDQ; otherwise, for disparity counts that are
-//!   multiples of 32, AVX2 nibble-table popcounts (`hamming_row_avx2`; AVX2 has no vector
-//!   popcount), and the compiler's loop for the rest.
+//! - `hamming_row`: AVX-512 `VPOPCNTQ` (8 census words per instruction) at `Isa::Avx512` when
+//!   the CPU also has VPOPCNTDQ; otherwise, for disparity counts that are multiples of 32, AVX2
+//!   nibble-table popcounts (`hamming_row_avx2`; AVX2 has no vector popcount), and the
+//!   compiler's loop for the rest.
 //! - `wta_row`: the per-pixel winner (first minimum), the runner-up more than one disparity
 //!   away, and the right-image winners, in 16-lane `u16` AVX2 vectors with `_mm_minpos_epu16`
 //!   for the horizontal minimum.
@@ -16,11 +15,9 @@
 use std::arch::x86_64::*;
 
 use super::kernels::{FinishRule, Winners};
-#[cfg(feature = "avx512")]
 use std::sync::OnceLock;
 
 /// Whether this CPU has AVX-512F and AVX-512 VPOPCNTDQ (probed once).
-#[cfg(feature = "avx512")]
 pub(crate) fn has_vpopcntdq() -> bool {
     static F: OnceLock<bool> = OnceLock::new();
     *F.get_or_init(|| {
@@ -32,8 +29,6 @@ pub(crate) fn has_vpopcntdq() -> bool {
 ///
 /// # Safety
 /// The CPU must have AVX-512F and AVX-512 VPOPCNTDQ ([`has_vpopcntdq`]).
-#[cfg(feature = "avx512")]
-#[allow(clippy::incompatible_msrv)] // Behind the opt-in `avx512` feature, which needs Rust ≥ 1.89.
 #[target_feature(enable = "avx512f,avx512vpopcntdq")]
 pub(crate) unsafe fn hamming_row_avx512(
     cl: &[u64],
@@ -1115,7 +1110,6 @@ mod tests {
     use super::*;
     use rand::RngExt;
 
-    #[cfg(feature = "avx512")]
     #[test]
     fn hamming_matches_scalar() {
         if !has_vpopcntdq() {
