@@ -73,17 +73,18 @@ pub(crate) unsafe fn run_band_u16(
     }
 }
 
-/// The bits of lanes `bj − 1 ..= bj + 1` that fall in register `k` (lanes `32k .. 32k + 32`).
-#[inline(always)]
-fn near_bits(bj: usize, k: usize) -> u32 {
-    // `t` is the position of lane `bj + 1` in register `k`; the three bits are `t − 2 ..= t`.
-    let t = bj as i64 + 1 - 32 * k as i64;
-    if (0..=33).contains(&t) {
-        ((7u64 << t) >> 2) as u32
-    } else {
-        0
-    }
-}
+/// All-ones at 255..=257, zero elsewhere: the window `NEAR[256 − bj ..]` over the disparity
+/// lanes is all-ones exactly at the winner `bj` and its two neighbours (lane `j` reads
+/// `NEAR[256 − bj + j]`); `bj < 256` keeps the window inside the table.
+#[repr(align(64))]
+struct Near([u16; 512]);
+static NEAR: Near = {
+    let mut t = [0u16; 512];
+    t[255] = u16::MAX;
+    t[256] = u16::MAX;
+    t[257] = u16::MAX;
+    Near(t)
+};
 
 /// The winner of one pixel from its box sums `a` (lanes below `jlo` already `u16::MAX`):
 /// `(bj, min cost, sub-pixel offset)`, or `None` when the uniqueness test rejects it. The
@@ -115,10 +116,11 @@ fn pick<const N: usize>(
     // The lowest lane equal to the minimum: registers from the last down, each one's lowest
     // set bit replacing the answer when it has one (selects, no branch on the position).
     let mut bj = 0usize;
-    for k in (0..N).rev() {
-        let m = _mm512_cmpeq_epi16_mask(a[k], mv);
+    for (k, &x) in a.iter().enumerate() {
+        let m = _mm512_cmpeq_epi16_mask(x, mv);
         if m != 0 {
             bj = 32 * k + m.trailing_zeros() as usize;
+            break;
         }
     }
     let mu = u32::from(minv);
@@ -126,9 +128,13 @@ fn pick<const N: usize>(
         // A lane ≤ the threshold that is a candidate (≠ u16::MAX), away from the winner.
         let th = (mu + mu * ur / 100).min(u32::from(u16::MAX) - 1);
         let tv = _mm512_set1_epi16(th as u16 as i16);
+        // The winner's three lanes are OR-ed to `u16::MAX` (above any threshold).
+        let near = &NEAR.0[256 - bj..256 - bj + nd];
         let mut any = 0u32;
         for (k, &x) in a.iter().enumerate() {
-            any |= _mm512_cmple_epu16_mask(x, tv) & !near_bits(bj, k);
+            // SAFETY: `32k + 31 < nd = near.len()`.
+            let e = unsafe { _mm512_loadu_si512(near.as_ptr().add(32 * k).cast()) };
+            any |= _mm512_cmple_epu16_mask(_mm512_or_si512(x, e), tv);
         }
         if any != 0 {
             return None;
