@@ -154,16 +154,22 @@ impl BlockMatchParams {
     }
 }
 
-/// Rows per rayon task. Each band re-initialises its column sums (`block_size` row updates), so
-/// 64 rows keep that overhead near 10 % for block 15 while 1080p still gives 17 bands for load
-/// balance. Fixed, so the output does not depend on the thread count.
+/// Rows per rayon task of the prefilter (a row-local filter, so any split gives the same output).
 const BAND_ROWS: usize = 64;
 
-/// Rows per band for an image `h` rows high: [`BAND_ROWS`], or an eighth of the image when that
-/// is more (fewer re-initialisations on large images, still 8 tasks). The band height does not
-/// change the output: every sum is exact integer arithmetic, whatever row it starts from.
+/// The fewest rows of a matching band ([`band_rows`]): below that the re-initialisation of the
+/// column sums (`block_size − 1` rows) outweighs the load balance.
+const MIN_BAND_ROWS: usize = 32;
+
+/// Rows per band for an image `h` rows high: two bands per thread of the current rayon pool
+/// (each band first sums `block_size − 1` rows that the band above also sums, so fewer bands
+/// are less work; two per thread let a thread that finishes early take one more), at least
+/// [`MIN_BAND_ROWS`]. The band height does not change the output: every sum is exact integer
+/// arithmetic, whatever row it starts from (`tests` compares 1 and 2 threads, which split the
+/// image differently).
 fn band_rows(h: usize) -> usize {
-    BAND_ROWS.max(h.div_ceil(8))
+    h.div_ceil(2 * rayon::current_num_threads().max(1))
+        .max(MIN_BAND_ROWS)
 }
 
 #[derive(Debug, Default)]
