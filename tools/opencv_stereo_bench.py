@@ -11,7 +11,9 @@ post-processing (speckle, LR check, uniqueness; SGM also the 3×3 median).
 
 Pairs: --pair-dir holds l{W}.png / r{W}.png for each width (made from a Middlebury scene by
 resizing). Pairs: ours vs OpenCV = bm vs StereoBM, sgm --paths 5 vs MODE_SGBM,
-sgm --paths 8 vs MODE_HH, sgm --paths 3 vs MODE_SGBM_3WAY.
+sgm --paths 8 vs MODE_HH, sgm --paths 3 vs MODE_SGBM_3WAY. Kind `bm` runs our default, which
+also matches the left border band (`x < ndisp − 1 + block/2`) that StereoBM leaves invalid;
+kind `bmcv` leaves it invalid too (`--opencv-border`), the same output region as OpenCV's.
 
   python3 tools/opencv_stereo_bench.py --bin target/release/stereotype --pair-dir /tmp/pairs --md out.md
 """
@@ -30,7 +32,7 @@ def cv_time(m, L, R, runs):
 
 
 def cv_matcher(kind, nd):
-    if kind == "bm":
+    if kind in ("bm", "bmcv"):
         m = cv2.StereoBM_create(numDisparities=nd, blockSize=15)
         m.setUniquenessRatio(15); m.setTextureThreshold(10)
         m.setSpeckleWindowSize(100); m.setSpeckleRange(2); m.setDisp12MaxDiff(1)
@@ -42,7 +44,8 @@ def cv_matcher(kind, nd):
                                  speckleRange=2, mode=mode)
 
 
-OURS = {"bm": ["--algo", "bm", "--block", "15"], "sgbm": ["--algo", "sgm", "--paths", "5"],
+OURS = {"bm": ["--algo", "bm", "--block", "15"],
+        "bmcv": ["--algo", "bm", "--block", "15", "--opencv-border"], "sgbm": ["--algo", "sgm", "--paths", "5"],
         "hh": ["--algo", "sgm", "--paths", "8"], "3way": ["--algo", "sgm", "--paths", "3"]}
 
 
