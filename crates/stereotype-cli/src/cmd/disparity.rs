@@ -9,6 +9,7 @@ use stereotype_core::color::gray_from_rgb;
 use stereotype_core::colormap::{ColorRange, colorize_disparity};
 use stereotype_core::{Image, ImageView, ImageViewMut, Rgb8, io};
 use stereotype_stereo::output::{self, q_matrix};
+use stereotype_stereo::cpu::Isa;
 use stereotype_stereo::post::RightDisparities;
 use stereotype_stereo::{
     BlockMatchParams, BlockMatcher, CostKind, Prefilter, SgmMatcher, SgmParams, SgmPaths,
@@ -42,6 +43,21 @@ pub enum PrefilterArg {
     Xsobel,
     /// Normalised response (9×9).
     Norm,
+}
+
+/// The instruction-set level of the matcher's kernels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum IsaArg {
+    /// The best this CPU has.
+    Best,
+    /// Portable Rust only (the reference kernels).
+    Scalar,
+    /// SSE4.1.
+    Sse41,
+    /// AVX2.
+    Avx2,
+    /// AVX-512 (F, BW, VL).
+    Avx512,
 }
 
 /// BM: the right disparities of the left–right check.
@@ -126,6 +142,9 @@ pub struct MatcherArgs {
     /// disparities that fit).
     #[arg(long)]
     pub opencv_border: bool,
+    /// Kernel instruction set (every level gives the same output; for timing comparisons).
+    #[arg(long, value_enum, default_value_t = IsaArg::Best)]
+    pub isa: IsaArg,
 }
 
 /// A built matcher of either kind.
@@ -244,9 +263,27 @@ impl MatcherArgs {
     /// # Errors
     /// Invalid parameters, reported with the flag name.
     pub fn build(&self, ndisp: u32) -> anyhow::Result<Matcher> {
+        let isa = match self.isa {
+            IsaArg::Best => stereotype_stereo::cpu::isa(),
+            IsaArg::Scalar => Isa::Scalar,
+            IsaArg::Sse41 => Isa::Sse41,
+            IsaArg::Avx2 => Isa::Avx2,
+            IsaArg::Avx512 => Isa::Avx512,
+        };
+        let isa_err = |e: StereoError| anyhow::anyhow!("--isa: {e}");
         Ok(match self.algo {
-            Algo::Bm => Matcher::Bm(BlockMatcher::new(self.bm_params(ndisp)).map_err(with_flag)?),
-            Algo::Sgm => Matcher::Sgm(SgmMatcher::new(self.sgm_params(ndisp)?).map_err(with_flag)?),
+            Algo::Bm => Matcher::Bm(
+                BlockMatcher::new(self.bm_params(ndisp))
+                    .map_err(with_flag)?
+                    .with_isa(isa)
+                    .map_err(isa_err)?,
+            ),
+            Algo::Sgm => Matcher::Sgm(
+                SgmMatcher::new(self.sgm_params(ndisp)?)
+                    .map_err(with_flag)?
+                    .with_isa(isa)
+                    .map_err(isa_err)?,
+            ),
         })
     }
 
