@@ -373,6 +373,104 @@ pub(super) fn fill_padded(dst: &mut [u8], pf_r: &Image<u8>, y: usize, pad: usize
     dst[pad + w..].fill(src[w - 1]);
 }
 
+/// All-ones below index 128, zero from there: the window `BORDER[128 − jlo ..]` over the
+/// disparity lanes is all-ones exactly at the lanes `j < jlo` of the left border
+/// (`1 ≤ jlo < nd ≤ 128`).
+#[repr(align(32))]
+struct Border([u16; 256]);
+static BORDER: Border = {
+    let mut t = [0u16; 256];
+    let mut i = 0;
+    while i < 128 {
+        t[i] = u16::MAX;
+        i += 1;
+    }
+    Border(t)
+};
+
+/// The winner of one pixel from its box sums `a` (lanes below `jlo` already `u16::MAX`):
+/// `(bj, min cost, sub-pixel offset)`, or `None` when the uniqueness test rejects it — the
+/// reference `super::wta` (first minimum, no other sum more than one lane away within `ur`
+/// percent, parabola through both neighbours when they lie in `jlo..nd`). Sums are at most
+/// 65534 (`use_u16`: `block² · 2 · cap ≤ 65535`, an even product), so `u16::MAX` marks a lane
+/// that is no candidate, as it is the reference's "no second" value.
+///
+/// With `BORDER`, lane `j` is OR-ed with `bw[j]` wherever it is read (`bw` all-ones below
+/// `jlo`), so the sums themselves stay in their registers.
+#[target_feature(enable = "avx2")]
+#[inline]
+fn pick<const N: usize, const BORDER: bool>(
+    acc: &[__m256i; N],
+    bw: &[u16],
+    jlo: usize,
+    ur: u32,
+    subpixel: bool,
+    spill: &mut [u16; 128],
+) -> Option<(usize, u32, f32)> {
+    let nd = 16 * N;
+    assert!(!BORDER || bw.len() == nd);
+    let lane = |k: usize| {
+        if BORDER {
+            // SAFETY: `16k + 15 < nd = bw.len()` (asserted).
+            let e = unsafe { _mm256_loadu_si256(bw.as_ptr().add(16 * k).cast()) };
+            _mm256_or_si256(acc[k], e)
+        } else {
+            acc[k]
+        }
+    };
+    let a: [__m256i; N] = std::array::from_fn(lane);
+    let mut vmin = a[0];
+    for &x in &a[1..] {
+        vmin = _mm256_min_epu16(vmin, x);
+    }
+    let minv = hmin16(vmin);
+    let mv = _mm256_set1_epi16(minv as i16);
+    let mut bj = usize::MAX;
+    for (k, &x) in a.iter().enumerate() {
+        let m = _mm256_movemask_epi8(_mm256_cmpeq_epi16(x, mv)) as u32;
+        if m != 0 {
+            bj = 16 * k + (m.trailing_zeros() / 2) as usize;
+            break;
+        }
+    }
+    if bj == usize::MAX {
+        return None;
+    }
+    let mu = u32::from(minv);
+    if ur > 0 {
+        // The smallest sum outside `bj − 1 ..= bj + 1`: those three lanes are OR-ed to
+        // `u16::MAX` with a window of `EXCLUDE` (lane j reads `EXCLUDE[129 − bj + j]`, which
+        // is all-ones exactly for `j − bj ∈ {−1, 0, 1}`), so the minimum is `u16::MAX` when no
+        // other sum exists — the reference's "no second" case. `bj < nd ≤ 128`: the window
+        // `[129 − bj, 129 − bj + nd)` lies in `[2, 257)`.
+        let ex = &EXCLUDE.0[129 - bj..129 - bj + nd];
+        let ones = _mm256_set1_epi16(-1);
+        let mut m = ones;
+        for (k, &x) in a.iter().enumerate() {
+            // SAFETY: `16k + 15 < nd = ex.len()`.
+            let e = unsafe { _mm256_loadu_si256(ex.as_ptr().add(16 * k).cast()) };
+            m = _mm256_min_epu16(m, _mm256_or_si256(x, e));
+        }
+        let second = u32::from(hmin16(m));
+        if second != u32::from(u16::MAX) && second <= mu + mu * ur / 100 {
+            return None;
+        }
+    }
+    let mut off = 0.0;
+    if subpixel && bj > jlo && bj + 1 < nd {
+        for (k, &x) in a.iter().enumerate() {
+            // SAFETY: `16k + 15 < nd ≤ 128 = spill.len()`.
+            unsafe { _mm256_storeu_si256(spill.as_mut_ptr().add(16 * k).cast(), x) };
+        }
+        off = post::parabola_offset(
+            f32::from(spill[bj + 1]),
+            mu as f32,
+            f32::from(spill[bj - 1]),
+        );
+    }
+    Some((bj, mu, off))
+}
+
 /// The register variant: `N` = `nd / 16` box-sum vectors stay in registers along the row.
 ///
 /// # Safety
@@ -399,7 +497,6 @@ unsafe fn run_band_reg<const N: usize>(
     let cap = p.prefilter_cap as u8;
     let ur = p.uniqueness_ratio;
     let all_costs = p.lr_max_diff.is_some() && p.lr_right == RightDisparities::AllCosts;
-    let ones = _mm256_set1_epi16(-1);
     let iota = _mm256_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
     let mut spill = [0u16; 128];
     for y in ylo..yhi {
@@ -496,74 +593,26 @@ unsafe fn run_band_reg<const N: usize>(
             if kmax < 1 {
                 continue;
             }
-            let mut vmin = acc[0];
-            for &a in &acc[1..] {
-                vmin = _mm256_min_epu16(vmin, a);
-            }
-            let minv = hmin16(vmin);
             let jlo = (nd as i64 - 1 - kmax).max(0) as usize;
-            if jlo > 0 {
-                // Left border (`match_left_border`): the reference winner over `acc[jlo..]`.
-                for (k, &a) in acc.iter().enumerate() {
-                    // SAFETY: `16k + 15 < nd ≤ 128 = spill.len()`.
-                    unsafe { _mm256_storeu_si256(spill.as_mut_ptr().add(16 * k).cast(), a) };
-                }
-                if let Some(win) = super::wta(p, g, &spill[..nd], jlo, minv) {
-                    row[x] = win.d;
-                    b.note_winner(x, win);
-                }
+            let won = if jlo > 0 {
+                // Left border: lanes below `jlo` are no candidates (`u16::MAX`, which no sum
+                // reaches), read from a window of `BORDER`: lane j reads `BORDER[128 − jlo + j]`.
+                let bw = &BORDER.0[128 - jlo..128 - jlo + nd];
+                pick::<N, true>(&acc, bw, jlo, ur, p.subpixel, &mut spill)
+            } else {
+                pick::<N, false>(&acc, &[], 0, ur, p.subpixel, &mut spill)
+            };
+            let Some((bj, mu, off)) = won else {
                 continue;
-            }
-            let mv = _mm256_set1_epi16(minv as i16);
-            let mut bj = usize::MAX;
-            for (k, &a) in acc.iter().enumerate() {
-                let m = _mm256_movemask_epi8(_mm256_cmpeq_epi16(a, mv)) as u32;
-                if m != 0 {
-                    bj = 16 * k + (m.trailing_zeros() / 2) as usize;
-                    break;
-                }
-            }
-            if bj == usize::MAX {
-                continue;
-            }
-            let mu = u32::from(minv);
-            if ur > 0 {
-                // The smallest sum outside `bj − 1 ..= bj + 1`: those three lanes are OR-ed to
-                // `u16::MAX` with a window of `EXCLUDE` (lane j reads `EXCLUDE[129 − bj + j]`,
-                // which is all-ones exactly for `j − bj ∈ {−1, 0, 1}`), so the minimum is
-                // `u16::MAX` when no other sum exists — the reference's "no second" case.
-                // `bj < nd ≤ 128`: the window `[129 − bj, 129 − bj + nd)` lies in `[2, 257)`.
-                let ex = &EXCLUDE.0[129 - bj..129 - bj + nd];
-                let mut m = ones;
-                for (k, &a) in acc.iter().enumerate() {
-                    // SAFETY: `16k + 15 < nd = ex.len()`.
-                    let e = unsafe { _mm256_loadu_si256(ex.as_ptr().add(16 * k).cast()) };
-                    m = _mm256_min_epu16(m, _mm256_or_si256(a, e));
-                }
-                let second = u32::from(hmin16(m));
-                if second != u32::from(u16::MAX) && second <= mu + mu * ur / 100 {
-                    continue;
-                }
-            }
-            let kk = nd - 1 - bj;
-            let mut d = (g.min_d + kk as i64) as f32;
-            if p.subpixel && bj > 0 && bj + 1 < nd {
-                for (k, &a) in acc.iter().enumerate() {
-                    // SAFETY: `16k + 15 < nd ≤ 128 = spill.len()`.
-                    unsafe { _mm256_storeu_si256(spill.as_mut_ptr().add(16 * k).cast(), a) };
-                }
-                d += post::parabola_offset(
-                    f32::from(spill[bj + 1]),
-                    mu as f32,
-                    f32::from(spill[bj - 1]),
-                );
-            }
+            };
+            let k = g.min_d + (nd - 1 - bj) as i64;
+            let d = k as f32 + off;
             row[x] = d;
             b.note_winner(
                 x,
                 Win {
                     d,
-                    k: (g.min_d + kk as i64) as i32,
+                    k: k as i32,
                     cost: mu,
                 },
             );
