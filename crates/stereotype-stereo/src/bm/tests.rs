@@ -339,24 +339,30 @@ fn simd_band_is_bit_exact_on_middlebury() -> Result<(), Box<dyn std::error::Erro
 }
 
 /// The AVX2 band (register variant for disparity counts 16..=128, memory variant for 144 and
-/// 256) on odd widths, negative and positive `min_disparity`, small and large box sums, with
-/// and without the left border, uniqueness, LR check and sub-pixel: equal to the scalar
-/// reference bit for bit, and the same for 1 and 2 threads (images tall enough for several
-/// bands).
+/// more) and the AVX-512 band (multiples of 32 up to 256: every register count 1..=8) on odd
+/// widths, negative and positive `min_disparity`, small and large box sums, with and without
+/// the left border, uniqueness, LR check and sub-pixel: equal to the scalar reference bit for
+/// bit, and the same for 1 and 2 threads (images tall enough for several bands, split
+/// differently for each thread count).
 #[test]
 fn simd_band_variants_and_threads_match_reference() {
     use rand::RngExt;
     let mut g = stereotype_testkit::rng(4242);
-    let cases: [(u32, u32, u32); 9] = [
+    let cases: [(u32, u32, u32); 14] = [
         (16, 5, 31),
         (32, 23, 31),
         (48, 9, 63),
         (64, 25, 31),
         (80, 13, 20),
+        (96, 9, 31),
         (112, 31, 31),
         (128, 15, 31),
         (144, 11, 31),
+        (160, 15, 31),
+        (192, 7, 63),
+        (224, 11, 31),
         (256, 7, 15),
+        (96, 15, 31),
     ];
     for (case, &(nd, block, cap)) in cases.iter().enumerate() {
         let w = nd as usize + 2 * block as usize + 21 + 2 * g.random_range(0..20);
