@@ -658,15 +658,7 @@ impl<T: Acc> Band<T> {
     /// pixel `x − k` if its cost is below the holder's (the leftmost wins a tie, as `x` grows).
     #[inline(always)]
     fn note_winner(&mut self, x: usize, win: Win) {
-        // A right pixel outside the row (none for this matcher's winners) wraps to an index
-        // `get_mut` rejects.
-        let xr = (x as i64 - i64::from(win.k)) as usize;
-        if let Some(c) = self.rwcost.get_mut(xr)
-            && win.cost < *c
-        {
-            *c = win.cost;
-            self.rdisp[xr] = win.k;
-        }
+        claim(&mut self.rwcost, &mut self.rdisp, x, win);
     }
 
     /// The left–right check of a finished row (nothing when it is off).
@@ -683,6 +675,21 @@ impl<T: Acc> Band<T> {
             }
         }
         post::lr_check_row_isa(isa, row, &self.rdisp, maxdiff);
+    }
+}
+
+/// [`Band::note_winner`] on the band's `rwcost` / `rdisp` borrowed apart from the rest (so that
+/// a kernel holding other fields of the band can call it).
+#[inline(always)]
+fn claim(rwcost: &mut [u32], rdisp: &mut [i32], x: usize, win: Win) {
+    // A right pixel outside the row (none for this matcher's winners) wraps to an index
+    // `get_mut` rejects.
+    let xr = (x as i64 - i64::from(win.k)) as usize;
+    if let Some(c) = rwcost.get_mut(xr)
+        && win.cost < *c
+    {
+        *c = win.cost;
+        rdisp[xr] = win.k;
     }
 }
 
