@@ -116,11 +116,28 @@ fn pick<const N: usize>(
     // The lowest lane equal to the minimum: registers from the last down, each one's lowest
     // set bit replacing the answer when it has one (selects, no branch on the position).
     let mut bj = 0usize;
-    for (k, &x) in a.iter().enumerate() {
-        let m = _mm512_cmpeq_epi16_mask(x, mv);
-        if m != 0 {
-            bj = 32 * k + m.trailing_zeros() as usize;
-            break;
+    if N <= 4 {
+        // Up to 128 lanes: two 64-bit masks and one select, no branch on where the minimum lies.
+        let eq = |k: usize| {
+            if k < N {
+                u64::from(_mm512_cmpeq_epi16_mask(a[k], mv))
+            } else {
+                0
+            }
+        };
+        let (lo, hi) = (eq(0) | eq(1) << 32, eq(2) | eq(3) << 32);
+        bj = if N <= 2 || lo != 0 {
+            lo.trailing_zeros() as usize
+        } else {
+            64 + hi.trailing_zeros() as usize
+        };
+    } else {
+        for (k, &x) in a.iter().enumerate() {
+            let m = _mm512_cmpeq_epi16_mask(x, mv);
+            if m != 0 {
+                bj = 32 * k + m.trailing_zeros() as usize;
+                break;
+            }
         }
     }
     let mu = u32::from(minv);
