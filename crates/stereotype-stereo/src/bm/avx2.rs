@@ -14,7 +14,7 @@ use std::arch::x86_64::*;
 
 use stereotype_core::{Image, ImageViewMut};
 
-use super::{Band, BlockMatchParams, Geometry, Win};
+use super::{Band, BlockMatchParams, Geometry, Win, claim};
 use crate::cpu::Isa;
 use crate::post;
 use crate::post::RightDisparities;
@@ -515,21 +515,36 @@ unsafe fn run_band_reg<const N: usize>(
         assert!(b.colsum.len() == ncols * nd && b.tex.len() == ncols);
         assert!(l_add.len() == ncols && sub.is_none_or(|s| s.len() == ncols));
         assert!(b.rcost.len() == w + 2 * pad && b.rj.len() == w + 2 * pad);
-        let ra = b.rp[rstart..].as_ptr();
-        let rs = b.rp2[rstart..].as_ptr();
-        let cs0 = b.colsum.as_mut_ptr();
+        // The band's buffers borrowed apart, so the compiler may keep their pointers in
+        // registers across the raw stores below.
+        let Band {
+            colsum,
+            tex,
+            rcost,
+            rj,
+            rp,
+            rp2,
+            rdisp,
+            rwcost,
+            ..
+        } = &mut *b;
+        let (tex, rcost, rj) = (&mut tex[..ncols], &mut rcost[..], &mut rj[..]);
+        let (rdisp, rwcost) = (&mut rdisp[..], &mut rwcost[..]);
+        let ra = rp[rstart..].as_ptr();
+        let rs = rp2[rstart..].as_ptr();
+        let cs0 = colsum.as_mut_ptr();
         let mut acc = [_mm256_setzero_si256(); N];
         let mut tsum = 0u32;
         for c in 0..ncols {
-            let t = b.tex[c] + u32::from(l_add[c].abs_diff(cap));
+            let t = tex[c] + u32::from(l_add[c].abs_diff(cap));
             let t = match sub {
                 Some(s) => t - u32::from(s[c].abs_diff(cap)),
                 None => t,
             };
-            b.tex[c] = t;
+            tex[c] = t;
             tsum += t;
             if c >= bs {
-                tsum -= b.tex[c - bs];
+                tsum -= tex[c - bs];
             }
             let la = _mm256_set1_epi16(i16::from(l_add[c]));
             // SAFETY: `c < ncols` and `k < N` give `c·nd + 16k + 15 < ncols·nd` (column sums),
@@ -569,11 +584,11 @@ unsafe fn run_band_reg<const N: usize>(
             let x = g.x0 + c - half;
             if all_costs {
                 let xr0 = (pad as i64 + x as i64 - (g.min_d + nd as i64 - 1)) as usize;
-                assert!(xr0 + nd <= b.rcost.len());
+                assert!(xr0 + nd <= rcost.len());
                 // SAFETY: `xr0 + nd ≤ rcost.len() = rj.len()` (asserted) and `16k + 15 < nd`.
                 unsafe {
-                    let rc = b.rcost.as_mut_ptr().add(xr0);
-                    let rj = b.rj.as_mut_ptr().add(xr0);
+                    let rc = rcost.as_mut_ptr().add(xr0);
+                    let rj = rj.as_mut_ptr().add(xr0);
                     for (k, &a) in acc.iter().enumerate() {
                         let o = 16 * k;
                         let cur = _mm256_loadu_si256(rc.add(o).cast());
@@ -608,7 +623,9 @@ unsafe fn run_band_reg<const N: usize>(
             let k = g.min_d + (nd - 1 - bj) as i64;
             let d = k as f32 + off;
             row[x] = d;
-            b.note_winner(
+            claim(
+                rwcost,
+                rdisp,
                 x,
                 Win {
                     d,
