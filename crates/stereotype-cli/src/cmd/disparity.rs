@@ -8,8 +8,8 @@ use anyhow::{Context, bail};
 use stereotype_core::color::gray_from_rgb;
 use stereotype_core::colormap::{ColorRange, colorize_disparity};
 use stereotype_core::{Image, ImageView, ImageViewMut, Rgb8, io};
-use stereotype_stereo::output::{self, q_matrix};
 use stereotype_stereo::cpu::Isa;
+use stereotype_stereo::output::{self, q_matrix};
 use stereotype_stereo::post::RightDisparities;
 use stereotype_stereo::{
     BlockMatchParams, BlockMatcher, CostKind, Prefilter, SgmMatcher, SgmParams, SgmPaths,

@@ -107,10 +107,7 @@ fn pick<const N: usize>(
     for &x in &a[1..] {
         v = _mm512_min_epu16(v, x);
     }
-    let half = _mm256_min_epu16(
-        _mm512_castsi512_si256(v),
-        _mm512_extracti64x4_epi64::<1>(v),
-    );
+    let half = _mm256_min_epu16(_mm512_castsi512_si256(v), _mm512_extracti64x4_epi64::<1>(v));
     let minv = hmin16(half);
     let mv = _mm512_set1_epi16(minv as i16);
     // The lowest lane equal to the minimum: registers from the last down, each one's lowest
@@ -302,7 +299,10 @@ unsafe fn run_band_reg<const N: usize>(
                         let lt = _mm512_cmplt_epu16_mask(a, cur);
                         let idx = _mm512_add_epi16(iota, _mm512_set1_epi16(o as i16));
                         let oldj = _mm512_loadu_si512(rj.add(o).cast());
-                        _mm512_storeu_si512(rj.add(o).cast(), _mm512_mask_blend_epi16(lt, oldj, idx));
+                        _mm512_storeu_si512(
+                            rj.add(o).cast(),
+                            _mm512_mask_blend_epi16(lt, oldj, idx),
+                        );
                         _mm512_storeu_si512(rc.add(o).cast(), _mm512_min_epu16(a, cur));
                     }
                 }
