@@ -210,11 +210,11 @@ impl IntrinsicMap {
     pub(crate) fn map_jacobian(&self, full: &SMatrix<f64, 2, MAX_PARAMS>, out: &mut [[f64; 2]]) {
         for (k, &i) in self.free.iter().enumerate() {
             let mut c = [full[(0, i)], full[(1, i)]];
-            if i == 0 {
-                if let Some(a) = self.aspect {
-                    c[0] += a * full[(0, 1)];
-                    c[1] += a * full[(1, 1)];
-                }
+            if i == 0
+                && let Some(a) = self.aspect
+            {
+                c[0] += a * full[(0, 1)];
+                c[1] += a * full[(1, 1)];
             }
             out[k] = c;
         }

@@ -44,23 +44,23 @@ impl Default for RectifyParams {
 impl RectifyParams {
     /// Checks every field.
     pub fn validate(&self) -> Result<(), CalibError> {
-        if let Some(a) = self.alpha {
-            if !(0.0..=1.0).contains(&a) {
-                return Err(CalibError::InvalidParam {
-                    name: "alpha",
-                    got: a.to_string(),
-                    expected: "0..=1",
-                });
-            }
+        if let Some(a) = self.alpha
+            && !(0.0..=1.0).contains(&a)
+        {
+            return Err(CalibError::InvalidParam {
+                name: "alpha",
+                got: a.to_string(),
+                expected: "0..=1",
+            });
         }
-        if let Some(s) = self.new_size {
-            if s.width == 0 || s.height == 0 {
-                return Err(CalibError::InvalidParam {
-                    name: "new_size",
-                    got: format!("{}x{}", s.width, s.height),
-                    expected: "a non-empty size",
-                });
-            }
+        if let Some(s) = self.new_size
+            && (s.width == 0 || s.height == 0)
+        {
+            return Err(CalibError::InvalidParam {
+                name: "new_size",
+                got: format!("{}x{}", s.width, s.height),
+                expected: "a non-empty size",
+            });
         }
         Ok(())
     }

@@ -33,20 +33,22 @@ impl Blend for f32 {
 /// Sets pixel `(x, y)` if it lies inside the image.
 #[inline]
 pub fn put<P: Pixel>(img: &mut ImageViewMut<'_, P>, x: i64, y: i64, color: P) {
-    if x >= 0 && y >= 0 {
-        if let Some(p) = img.get_mut(x as usize, y as usize) {
-            *p = color;
-        }
+    if x >= 0
+        && y >= 0
+        && let Some(p) = img.get_mut(x as usize, y as usize)
+    {
+        *p = color;
     }
 }
 
 /// Mixes `color` into pixel `(x, y)` with opacity `alpha`, if the pixel lies inside the image.
 #[inline]
 pub fn blend_pixel<P: Blend>(img: &mut ImageViewMut<'_, P>, x: i64, y: i64, color: P, alpha: f32) {
-    if x >= 0 && y >= 0 {
-        if let Some(p) = img.get_mut(x as usize, y as usize) {
-            *p = p.blend(color, alpha);
-        }
+    if x >= 0
+        && y >= 0
+        && let Some(p) = img.get_mut(x as usize, y as usize)
+    {
+        *p = p.blend(color, alpha);
     }
 }
 
@@ -270,14 +272,14 @@ pub fn blend_masked<P: Blend>(
             b: over.size(),
         });
     }
-    if let Some(m) = mask {
-        if m.size() != base.size() {
-            return Err(crate::CoreError::SizeMismatch {
-                what: "blend mask",
-                a: base.size(),
-                b: m.size(),
-            });
-        }
+    if let Some(m) = mask
+        && m.size() != base.size()
+    {
+        return Err(crate::CoreError::SizeMismatch {
+            what: "blend mask",
+            a: base.size(),
+            b: m.size(),
+        });
     }
     for y in 0..base.height() {
         let src = over.row(y);

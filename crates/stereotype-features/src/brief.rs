@@ -121,12 +121,12 @@ pub(crate) fn describe_at(
     angle_rad: f32,
 ) -> Descriptor {
     #[cfg(target_arch = "x86_64")]
-    if let Some(soa) = soa {
-        if crate::have_avx2() {
-            // SAFETY: AVX2 support was probed at runtime (have_avx2).
-            if let Some(d) = unsafe { describe_at_avx2(smooth, soa, cx, cy, angle_rad) } {
-                return d;
-            }
+    if let Some(soa) = soa
+        && crate::have_avx2()
+    {
+        // SAFETY: AVX2 support was probed at runtime (have_avx2).
+        if let Some(d) = unsafe { describe_at_avx2(smooth, soa, cx, cy, angle_rad) } {
+            return d;
         }
     }
     let _ = soa;

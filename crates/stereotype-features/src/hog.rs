@@ -70,13 +70,15 @@ impl HogParams {
                 "non-zero sizes",
             );
         }
-        if self.block.width % self.cell.width != 0 || self.block.height % self.cell.height != 0 {
+        if !self.block.width.is_multiple_of(self.cell.width)
+            || !self.block.height.is_multiple_of(self.cell.height)
+        {
             return bad("block", format!("{}", self.block), "a multiple of cell");
         }
         if self.win.width < self.block.width
             || self.win.height < self.block.height
-            || (self.win.width - self.block.width) % self.block_stride.width != 0
-            || (self.win.height - self.block.height) % self.block_stride.height != 0
+            || !(self.win.width - self.block.width).is_multiple_of(self.block_stride.width)
+            || !(self.win.height - self.block.height).is_multiple_of(self.block_stride.height)
         {
             return bad(
                 "win",
@@ -87,10 +89,10 @@ impl HogParams {
         if !(1..=180).contains(&self.nbins) {
             return bad("nbins", self.nbins.to_string(), "in 1..=180");
         }
-        if let Some(s) = self.win_sigma {
-            if !(s.is_finite() && s > 0.0) {
-                return bad("win_sigma", s.to_string(), "finite and > 0");
-            }
+        if let Some(s) = self.win_sigma
+            && !(s.is_finite() && s > 0.0)
+        {
+            return bad("win_sigma", s.to_string(), "finite and > 0");
         }
         if !(self.l2hys_threshold.is_finite() && self.l2hys_threshold > 0.0) {
             return bad(

@@ -229,7 +229,7 @@ pub fn knn_l2(
     dim: usize,
     k: usize,
 ) -> Result<Vec<Vec<Match>>, FeaturesError> {
-    if dim == 0 || query.len() % dim != 0 || train.len() % dim != 0 {
+    if dim == 0 || !query.len().is_multiple_of(dim) || !train.len().is_multiple_of(dim) {
         return Err(FeaturesError::DescriptorLength {
             a: query.len(),
             b: train.len(),

@@ -119,10 +119,10 @@ impl Estimator<Point3<f64>> for PlaneEstimator {
         3
     }
     fn estimate(&self, s: &[Point3<f64>], out: &mut Vec<Plane>) {
-        if let [a, b, c, ..] = s {
-            if let Ok(p) = plane_from_3(a, b, c) {
-                out.push(p);
-            }
+        if let [a, b, c, ..] = s
+            && let Ok(p) = plane_from_3(a, b, c)
+        {
+            out.push(p);
         }
     }
     fn refit(&self, inl: &[Point3<f64>], _: &Plane) -> Option<Plane> {

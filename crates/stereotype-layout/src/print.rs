@@ -427,10 +427,10 @@ fn draw_caps(
 /// above the plain one (as on a real keycap), other keys print their label.
 fn legends(label: &str, shifted: Option<&str>) -> (String, String) {
     let mut it = label.chars();
-    if let (Some(c), None) = (it.next(), it.next()) {
-        if c.is_alphabetic() {
-            return (c.to_uppercase().collect(), String::new());
-        }
+    if let (Some(c), None) = (it.next(), it.next())
+        && c.is_alphabetic()
+    {
+        return (c.to_uppercase().collect(), String::new());
     }
     match shifted {
         Some(sh) if sh != label => (sh.to_string(), label.to_string()),

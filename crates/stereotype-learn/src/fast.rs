@@ -511,7 +511,7 @@ fn conv_row_any<const FMA: bool>(src: &[f32], st: &Stage, y: usize, out: &mut [f
 #[inline(always)]
 fn conv_row<const FMA: bool>(src: &[f32], st: &Stage, y: usize, out: &mut [f32]) {
     // Stage widths are even (the spec's patch size is a multiple of 8·downscale).
-    let quad = st.n % 4 == 0;
+    let quad = st.n.is_multiple_of(4);
     match (st.cout, quad) {
         (8, true) => conv_row_fixed::<8, 4, FMA>(src, st, y, out),
         (8, false) => conv_row_fixed::<8, 2, FMA>(src, st, y, out),

@@ -168,7 +168,7 @@ impl ModelSpec {
             });
         }
         let s = self.input.patch_size;
-        if s == 0 || s % (8 * ds) != 0 || s > 512 {
+        if s == 0 || !s.is_multiple_of(8 * ds) || s > 512 {
             return Err(LearnError::InvalidParam {
                 name: "input.patch_size",
                 got: format!("{s} (arch.downscale {ds})"),

@@ -32,7 +32,7 @@ use crate::scene::{DynScene, Mat, Rgb, StaticScene};
 const TILE: usize = 4;
 /// Block side: a band's height; a block's masks bound those of its tiles.
 const BLOCK: usize = ROWS_PER_BAND;
-const _: () = assert!(BLOCK % TILE == 0);
+const _: () = assert!(BLOCK.is_multiple_of(TILE));
 
 const VALID: u8 = 1; // the sample has a ray
 const HIT: u8 = 2; // the ray hits the static scene

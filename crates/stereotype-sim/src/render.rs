@@ -337,10 +337,10 @@ pub(crate) fn combine(sh: &Shading, albedo: Rgb, dmax: f32, spec: Option<f32>, l
     let lit = if lit { 1.0 } else { 0.0 };
     let diffuse = dmax * lit;
     let mut c = albedo.map(|a| a * (sh.ambient + sh.intensity * diffuse));
-    if let Some(s) = spec {
-        if lit > 0.0 {
-            c = c.map(|v| v + s);
-        }
+    if let Some(s) = spec
+        && lit > 0.0
+    {
+        c = c.map(|v| v + s);
     }
     c
 }

@@ -580,15 +580,15 @@ impl StaticScene {
                     if ci < 32 && gm & (1 << ci) == 0 {
                         continue;
                     }
-                    if let Some(t) = capsule_hit(o, d, cap) {
-                        if t < tbest {
-                            tbest = t;
-                            best = Some(Hit {
-                                t,
-                                n: capsule_normal(o + d * t, cap),
-                                mat: Mat::Skin,
-                            });
-                        }
+                    if let Some(t) = capsule_hit(o, d, cap)
+                        && t < tbest
+                    {
+                        tbest = t;
+                        best = Some(Hit {
+                            t,
+                            n: capsule_normal(o + d * t, cap),
+                            mat: Mat::Skin,
+                        });
                     }
                 }
             }

@@ -326,25 +326,26 @@ impl Plan {
                 .unwrap_or(0);
             let f = finger_of(ki, &mut space_left);
             // A typo: a neighbouring key, noticed, Backspace, then the right key.
-            if ty.backspace_rate > 0.0 && rng.uniform() < ty.backspace_rate && c != ' ' {
-                if let (Some(wrong), Some(bs)) =
+            if ty.backspace_rate > 0.0
+                && rng.uniform() < ty.backspace_rate
+                && c != ' '
+                && let (Some(wrong), Some(bs)) =
                     (neighbour(layout, ki, &mut rng), key_index("Backspace"))
-                {
-                    let wf = finger_of(wrong, &mut space_left);
-                    let hold = rng.range(ty.hold_s[0], ty.hold_s[1]);
-                    let p = stroke(wf, wrong, t, hold, &mut rng, &mut tracks, &mut free_at);
-                    if let Some(ch) = layout.keys()[wrong].text(false) {
-                        text.push(ch);
-                    }
-                    t = p.t_contact + interval * 2.5;
-                    presses.push(p);
-                    let bf = finger_of(bs, &mut space_left);
-                    let hold = rng.range(ty.hold_s[0], ty.hold_s[1]);
-                    let p = stroke(bf, bs, t, hold, &mut rng, &mut tracks, &mut free_at);
-                    text.pop();
-                    t = p.t_contact + interval * 1.5;
-                    presses.push(p);
+            {
+                let wf = finger_of(wrong, &mut space_left);
+                let hold = rng.range(ty.hold_s[0], ty.hold_s[1]);
+                let p = stroke(wf, wrong, t, hold, &mut rng, &mut tracks, &mut free_at);
+                if let Some(ch) = layout.keys()[wrong].text(false) {
+                    text.push(ch);
                 }
+                t = p.t_contact + interval * 2.5;
+                presses.push(p);
+                let bf = finger_of(bs, &mut space_left);
+                let hold = rng.range(ty.hold_s[0], ty.hold_s[1]);
+                let p = stroke(bf, bs, t, hold, &mut rng, &mut tracks, &mut free_at);
+                text.pop();
+                t = p.t_contact + interval * 1.5;
+                presses.push(p);
             }
             let hold = rng.range(ty.hold_s[0], ty.hold_s[1]);
             if shift {

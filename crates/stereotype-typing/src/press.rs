@@ -694,20 +694,20 @@ impl PressDetector {
             // The history stays: its samples are time-stamped, and a finger lost for a frame
             // in the middle of a stroke (motion blur) still came down from where it was.
             st.contact_pos = None;
-            if st.missing > self.params.max_missing_frames {
-                if let Some(held) = st.held.take() {
-                    st.released = Some((held.code_index, t_ms));
-                    let finger = stereotype_layout::Finger::ALL[i];
-                    out.push(event(
-                        layout,
-                        EventKind::Release,
-                        frame,
-                        t_ms,
-                        finger,
-                        &held,
-                        f64::NAN,
-                    ));
-                }
+            if st.missing > self.params.max_missing_frames
+                && let Some(held) = st.held.take()
+            {
+                st.released = Some((held.code_index, t_ms));
+                let finger = stereotype_layout::Finger::ALL[i];
+                out.push(event(
+                    layout,
+                    EventKind::Release,
+                    frame,
+                    t_ms,
+                    finger,
+                    &held,
+                    f64::NAN,
+                ));
             }
         }
         // Within one frame, releases go first. A release is seen later after the fact than a
@@ -925,10 +925,10 @@ impl PressDetector {
             confidence,
             left_px: s.left_px,
         };
-        if let Some(v) = self.verifier.as_mut() {
-            if v.probability(&cand, view) < self.verifier_threshold {
-                return;
-            }
+        if let Some(v) = self.verifier.as_mut()
+            && v.probability(&cand, view) < self.verifier_threshold
+        {
+            return;
         }
         let held = Held {
             code_index,

@@ -187,7 +187,7 @@ pub fn split_side_by_side(
     left: &mut Image<Rgb8>,
     right: &mut Image<Rgb8>,
 ) -> Result<(), TypingError> {
-    if width % 2 != 0 || width == 0 || height == 0 {
+    if !width.is_multiple_of(2) || width == 0 || height == 0 {
         return Err(TypingError::InvalidParam {
             name: "side-by-side frame width",
             got: format!("{width}x{height}"),

@@ -171,7 +171,7 @@ impl Collector {
                 want.push((e.finger.clone(), s.height_mm, Some(idx), s.left_px));
             }
         }
-        if frame.index % self.every == 0 {
+        if frame.index.is_multiple_of(self.every) {
             for s in report.samples.iter().filter(|s| s.valid) {
                 let name = s.finger.to_string();
                 if !want.iter().any(|w| w.0 == name) {

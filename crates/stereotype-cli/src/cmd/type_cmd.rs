@@ -602,27 +602,26 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             hand_models: a.hands.models_dir(),
         },
     )?;
-    if let (Some(p), Some(used)) = (&profile, out.press) {
-        if p.press.printed()
+    if let (Some(p), Some(used)) = (&profile, out.press)
+        && p.press.printed()
             != matches!(
                 used.keyboard,
                 stereotype_typing::press::KeyboardKind::Printed { .. }
             )
-        {
-            eprintln!(
-                "warning: the profile's thresholds are for a {} keyboard, this one registered as {}; they were not used",
-                if p.press.printed() {
-                    "printed"
-                } else {
-                    "mechanical"
-                },
-                if p.press.printed() {
-                    "mechanical"
-                } else {
-                    "printed"
-                },
-            );
-        }
+    {
+        eprintln!(
+            "warning: the profile's thresholds are for a {} keyboard, this one registered as {}; they were not used",
+            if p.press.printed() {
+                "printed"
+            } else {
+                "mechanical"
+            },
+            if p.press.printed() {
+                "mechanical"
+            } else {
+                "printed"
+            },
+        );
     }
     if let Some((dir, prompt, collector)) = session {
         let base = out

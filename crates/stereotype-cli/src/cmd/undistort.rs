@@ -37,14 +37,14 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let (cam, size) = read_camera(&a.camera)?;
     let img = stereotype_core::io::read_rgb8(&a.image)
         .with_context(|| format!("reading {}", a.image.display()))?;
-    if let Some(s) = size {
-        if s != img.size() {
-            bail!(
-                "{} is {}, but the camera was calibrated at {s}",
-                a.image.display(),
-                img.size()
-            );
-        }
+    if let Some(s) = size
+        && s != img.size()
+    {
+        bail!(
+            "{} is {}, but the camera was calibrated at {s}",
+            a.image.display(),
+            img.size()
+        );
     }
     crate::util::check_output(&a.out, a.force)?;
     let map = FixedMap::from_map(&rectify_map(

@@ -1204,7 +1204,7 @@ fn build(
             }
             let act = activation(opt_u8(opts, 0, 0, what)?)?;
             let n_in = cx.numel(x);
-            if k == 0 || n_in % k != 0 || cx.numel(y) != (n_in / k) * o {
+            if k == 0 || !n_in.is_multiple_of(k) || cx.numel(y) != (n_in / k) * o {
                 return Err(bad(format!("{what}: {n_in} inputs for weights {ws:?}")));
             }
             let w = cx.constant(wt, what)?;

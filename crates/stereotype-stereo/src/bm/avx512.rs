@@ -26,7 +26,7 @@ use crate::post::RightDisparities;
 
 /// Whether this band handles `g`'s disparity count (a multiple of 32, at most 256).
 pub(crate) fn fits(g: &Geometry) -> bool {
-    g.nd % 32 == 0 && (32..=256).contains(&g.nd)
+    g.nd.is_multiple_of(32) && (32..=256).contains(&g.nd)
 }
 
 /// One 32-lane chunk of `|l − r|` for `r` at `p` (32 bytes) and a broadcast `l`.

@@ -97,14 +97,14 @@ impl Default for BlockMatchParams {
 }
 
 pub(crate) fn check_block(name: &'static str, v: u32, lo: u32) -> Result<(), StereoError> {
-    if v % 2 == 0 || !(lo..=255).contains(&v) {
+    if v.is_multiple_of(2) || !(lo..=255).contains(&v) {
         return Err(invalid(name, v, format!("an odd number in {lo}..=255")));
     }
     Ok(())
 }
 
 pub(crate) fn check_ndisp(nd: u32, min_d: i32) -> Result<(), StereoError> {
-    if nd == 0 || nd % 16 != 0 || nd > 4096 {
+    if nd == 0 || !nd.is_multiple_of(16) || nd > 4096 {
         return Err(invalid(
             "num_disparities",
             nd,

@@ -96,7 +96,7 @@ pub(crate) fn hamming_row(
         return;
     }
     #[cfg(target_arch = "x86_64")]
-    if isa >= crate::cpu::Isa::Avx2 && nd % 32 == 0 {
+    if isa >= crate::cpu::Isa::Avx2 && nd.is_multiple_of(32) {
         // SAFETY: an `Isa::Avx2` value is only handed out after probing AVX2.
         unsafe { super::simd::hamming_row_avx2(cl, crr, off, nd, cost) };
         return;
@@ -353,7 +353,7 @@ pub(crate) fn wta_row(
     idx: &[u16],
 ) {
     #[cfg(target_arch = "x86_64")]
-    if isa >= crate::cpu::Isa::Avx2 && nd % 16 == 0 && nd > 0 {
+    if isa >= crate::cpu::Isa::Avx2 && nd.is_multiple_of(16) && nd > 0 {
         // SAFETY: an `Isa::Avx2` value is only handed out after probing AVX2.
         unsafe { super::simd::wta_row_avx2(s, nd, win, rc, rk, roff, idx) };
         return;

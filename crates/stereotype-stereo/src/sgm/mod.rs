@@ -393,7 +393,8 @@ impl Ctx<'_> {
     /// `nd / 16` when the hand-written fused path passes run (AVX2, 16..=128 disparities).
     fn fused_chunks(&self) -> Option<usize> {
         #[cfg(target_arch = "x86_64")]
-        if self.isa >= Isa::Avx2 && self.nd % 16 == 0 && (1..=8).contains(&(self.nd / 16)) {
+        if self.isa >= Isa::Avx2 && self.nd.is_multiple_of(16) && (1..=8).contains(&(self.nd / 16))
+        {
             return Some(self.nd / 16);
         }
         None
@@ -405,7 +406,7 @@ impl Ctx<'_> {
     fn byte_chunks(&self) -> Option<usize> {
         #[cfg(target_arch = "x86_64")]
         if self.isa >= Isa::Avx2
-            && self.nd % 32 == 0
+            && self.nd.is_multiple_of(32)
             && (1..=4).contains(&(self.nd / 32))
             && self.p.p2 + 63 <= 255
         {

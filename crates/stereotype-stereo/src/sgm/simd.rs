@@ -90,7 +90,7 @@ pub(crate) unsafe fn hamming_row_avx2(
     cost: &mut [u8],
 ) {
     let w = cl.len();
-    assert!(nd % 32 == 0 && cost.len() >= w * nd);
+    assert!(nd.is_multiple_of(32) && cost.len() >= w * nd);
     // Pixel x reads crr[off − x .. off − x + nd]: x = w − 1 needs off ≥ w − 1, x = 0 needs
     // off + nd ≤ crr.len().
     assert!(w == 0 || (off + 1 >= w && off + nd <= crr.len()));
@@ -205,7 +205,7 @@ unsafe fn wta_row_window<const N: usize, const REG: bool>(
     idx: &[u16],
 ) {
     let w = win.len();
-    assert!(nd % 16 == 0 && nd > 0 && idx.len() >= nd && (!REG || nd == 16 * N));
+    assert!(nd.is_multiple_of(16) && nd > 0 && idx.len() >= nd && (!REG || nd == 16 * N));
     assert!(s.len() >= w * nd);
     let Winners {
         best,

@@ -48,14 +48,14 @@ impl VideoParams {
     /// # Errors
     /// [`TypingError::InvalidParam`] when `fps` is given and is not a finite positive number.
     pub fn validate(&self) -> Result<(), TypingError> {
-        if let Some(f) = self.fps {
-            if !(f.is_finite() && f > 0.0) {
-                return Err(TypingError::InvalidParam {
-                    name: "fps",
-                    got: f.to_string(),
-                    expected: "a finite frame rate > 0 frames/s",
-                });
-            }
+        if let Some(f) = self.fps
+            && !(f.is_finite() && f > 0.0)
+        {
+            return Err(TypingError::InvalidParam {
+                name: "fps",
+                got: f.to_string(),
+                expected: "a finite frame rate > 0 frames/s",
+            });
         }
         Ok(())
     }
@@ -417,13 +417,13 @@ fn parse_ffmpeg_banner(text: &str) -> Option<StreamInfo> {
     let video = &line[line.find("Video:")? + "Video:".len()..];
     let mut size = None;
     for tok in video.split([',', ' ', '[', ']']) {
-        if let Some((a, b)) = tok.split_once('x') {
-            if let (Ok(w), Ok(h)) = (a.parse::<usize>(), b.parse::<usize>()) {
-                if w > 0 && h > 0 {
-                    size = Some((w, h));
-                    break;
-                }
-            }
+        if let Some((a, b)) = tok.split_once('x')
+            && let (Ok(w), Ok(h)) = (a.parse::<usize>(), b.parse::<usize>())
+            && w > 0
+            && h > 0
+        {
+            size = Some((w, h));
+            break;
         }
     }
     let (width, height) = size?;
