@@ -24,7 +24,12 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("stereo_640x480_64");
     g.throughput(Throughput::Elements((w * h) as u64 * u64::from(nd)));
     g.sample_size(10);
-    for level in [Isa::Scalar, isa()] {
+    // The reference, AVX2 (where the best level is above it: AVX-512) and the best level.
+    let mut levels = vec![Isa::Scalar, isa()];
+    if isa() > Isa::Avx2 {
+        levels.insert(1, Isa::Avx2);
+    }
+    for level in levels {
         let bm_p = BlockMatchParams {
             num_disparities: nd,
             block_size: 15,
