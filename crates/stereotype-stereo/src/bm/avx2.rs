@@ -471,6 +471,144 @@ fn pick<const N: usize, const BORDER: bool>(
     Some((bj, mu, off))
 }
 
+/// One row's working set of a register band: the band's buffers borrowed apart (so the
+/// compiler may keep their pointers in registers across the kernels' raw stores) and the
+/// pointers the fused pass walks.
+pub(super) struct RowBufs<'a> {
+    pub(super) tex: &'a mut [u32],
+    pub(super) rcost: &'a mut [u16],
+    pub(super) rj: &'a mut [u16],
+    pub(super) rdisp: &'a mut [i32],
+    pub(super) rwcost: &'a mut [u32],
+    /// The padded right rows entering (`ra`) and leaving (`rs`) the window, from `rstart`.
+    pub(super) ra: *const u8,
+    pub(super) rs: *const u8,
+    /// The column sums, `ncols · nd` lanes.
+    pub(super) cs0: *mut u16,
+}
+
+/// The start of output row `y` of a register band: the padded right rows entering (`y + half`)
+/// and, past the band's first row, leaving (`y − half − 1`) filled, the left–right bookkeeping
+/// cleared, every length the fused pass relies on asserted. Returns the left rows entering and
+/// leaving and the row's buffers.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(super) fn row_start<'a, 'b>(
+    p: &BlockMatchParams,
+    g: &Geometry,
+    pf_l: &'a Image<u8>,
+    pf_r: &Image<u8>,
+    y: usize,
+    ylo: usize,
+    rstart: usize,
+    b: &'b mut Band<u16>,
+) -> (&'a [u8], Option<&'a [u8]>, RowBufs<'b>) {
+    let (w, nd, half, pad) = (pf_l.width(), g.nd, g.half, g.pad);
+    let ncols = g.x1 - g.x0;
+    fill_padded(&mut b.rp, pf_r, y + half, pad);
+    let l_add = &pf_l.row(y + half)[g.x0..g.x1];
+    let sub = if y > ylo {
+        fill_padded(&mut b.rp2, pf_r, y - half - 1, pad);
+        Some(&pf_l.row(y - half - 1)[g.x0..g.x1])
+    } else {
+        None
+    };
+    b.lr_row_start(p);
+    assert!(rstart + ncols + nd - 1 <= b.rp.len() && b.rp.len() == b.rp2.len());
+    assert!(b.colsum.len() == ncols * nd && b.tex.len() == ncols);
+    assert!(l_add.len() == ncols && sub.is_none_or(|s| s.len() == ncols));
+    assert!(b.rcost.len() == w + 2 * pad && b.rj.len() == w + 2 * pad);
+    let Band {
+        colsum,
+        tex,
+        rcost,
+        rj,
+        rp,
+        rp2,
+        rdisp,
+        rwcost,
+        ..
+    } = b;
+    let bufs = RowBufs {
+        tex: &mut tex[..ncols],
+        rcost,
+        rj,
+        rdisp,
+        rwcost,
+        ra: rp[rstart..].as_ptr(),
+        rs: rp2[rstart..].as_ptr(),
+        cs0: colsum.as_mut_ptr(),
+    };
+    (l_add, sub, bufs)
+}
+
+/// Column `c`'s texture sum (`Σ |prefiltered − cap|` over the window's rows) updated with the
+/// rows entering and leaving, and the window's total `tsum` slid to it.
+#[inline(always)]
+pub(super) fn texture_step(
+    tex: &mut [u32],
+    c: usize,
+    l_add: &[u8],
+    sub: Option<&[u8]>,
+    cap: u8,
+    bs: usize,
+    tsum: &mut u32,
+) {
+    let t = tex[c] + u32::from(l_add[c].abs_diff(cap));
+    let t = match sub {
+        Some(s) => t - u32::from(s[c].abs_diff(cap)),
+        None => t,
+    };
+    tex[c] = t;
+    *tsum += t;
+    if c >= bs {
+        *tsum -= tex[c - bs];
+    }
+}
+
+/// `Some(jlo)` when pixel `x` gets a winner: its window has texture, and some disparity keeps
+/// its right window inside the image (`jlo` the first such lane; 0 away from the left border).
+#[inline(always)]
+pub(super) fn candidates(p: &BlockMatchParams, g: &Geometry, x: usize, tsum: u32) -> Option<usize> {
+    if tsum < p.texture_threshold {
+        return None;
+    }
+    let kmax = x as i64 - g.half as i64 - g.min_d;
+    if kmax < 1 {
+        return None;
+    }
+    Some((g.nd as i64 - 1 - kmax).max(0) as usize)
+}
+
+/// Writes pixel `x`'s output from its winner lane `bj` (cost `mu`, sub-pixel offset `off`) and
+/// lets it claim its right pixel.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(super) fn write_winner(
+    g: &Geometry,
+    row: &mut [f32],
+    rwcost: &mut [u32],
+    rdisp: &mut [i32],
+    x: usize,
+    bj: usize,
+    mu: u32,
+    off: f32,
+) {
+    let k = g.min_d + (g.nd - 1 - bj) as i64;
+    let d = k as f32 + off;
+    row[x] = d;
+    claim(
+        rwcost,
+        rdisp,
+        x,
+        Win {
+            d,
+            k: k as i32,
+            cost: mu,
+        },
+    );
+}
+
 /// The register variant: `N` = `nd / 16` box-sum vectors stay in registers along the row.
 ///
 /// # Safety
@@ -489,7 +627,6 @@ unsafe fn run_band_reg<const N: usize>(
     let Some((ylo, yhi, rstart)) = band_setup(p, g, pf_l, pf_r, y0, out, b) else {
         return;
     };
-    let w = pf_l.width();
     let (nd, half, pad) = (g.nd, g.half, g.pad);
     assert!(nd == 16 * N);
     let bs = 2 * half + 1;
@@ -500,52 +637,22 @@ unsafe fn run_band_reg<const N: usize>(
     let iota = _mm256_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
     let mut spill = [0u16; 128];
     for y in ylo..yhi {
-        let ya = y + half;
-        fill_padded(&mut b.rp, pf_r, ya, pad);
-        let l_add = &pf_l.row(ya)[g.x0..g.x1];
-        let sub = if y > ylo {
-            fill_padded(&mut b.rp2, pf_r, y - half - 1, pad);
-            Some(&pf_l.row(y - half - 1)[g.x0..g.x1])
-        } else {
-            None
-        };
-        let row = out.row_mut(y - y0);
-        b.lr_row_start(p);
-        assert!(rstart + ncols + nd - 1 <= b.rp.len() && b.rp.len() == b.rp2.len());
-        assert!(b.colsum.len() == ncols * nd && b.tex.len() == ncols);
-        assert!(l_add.len() == ncols && sub.is_none_or(|s| s.len() == ncols));
-        assert!(b.rcost.len() == w + 2 * pad && b.rj.len() == w + 2 * pad);
-        // The band's buffers borrowed apart, so the compiler may keep their pointers in
-        // registers across the raw stores below.
-        let Band {
-            colsum,
+        let (l_add, sub, bufs) = row_start(p, g, pf_l, pf_r, y, ylo, rstart, b);
+        let RowBufs {
             tex,
             rcost,
             rj,
-            rp,
-            rp2,
             rdisp,
             rwcost,
-            ..
-        } = &mut *b;
-        let (tex, rcost, rj) = (&mut tex[..ncols], &mut rcost[..], &mut rj[..]);
-        let (rdisp, rwcost) = (&mut rdisp[..], &mut rwcost[..]);
-        let ra = rp[rstart..].as_ptr();
-        let rs = rp2[rstart..].as_ptr();
-        let cs0 = colsum.as_mut_ptr();
+            ra,
+            rs,
+            cs0,
+        } = bufs;
+        let row = out.row_mut(y - y0);
         let mut acc = [_mm256_setzero_si256(); N];
         let mut tsum = 0u32;
         for c in 0..ncols {
-            let t = tex[c] + u32::from(l_add[c].abs_diff(cap));
-            let t = match sub {
-                Some(s) => t - u32::from(s[c].abs_diff(cap)),
-                None => t,
-            };
-            tex[c] = t;
-            tsum += t;
-            if c >= bs {
-                tsum -= tex[c - bs];
-            }
+            texture_step(tex, c, l_add, sub, cap, bs, &mut tsum);
             let la = _mm256_set1_epi16(i16::from(l_add[c]));
             // SAFETY: `c < ncols` and `k < N` give `c·nd + 16k + 15 < ncols·nd` (column sums),
             // `(c − bs)·nd + 16k + 15` likewise, and `rstart + c + 16k + 15 ≤
@@ -601,14 +708,9 @@ unsafe fn run_band_reg<const N: usize>(
                     }
                 }
             }
-            if tsum < p.texture_threshold {
+            let Some(jlo) = candidates(p, g, x, tsum) else {
                 continue;
-            }
-            let kmax = x as i64 - half as i64 - g.min_d;
-            if kmax < 1 {
-                continue;
-            }
-            let jlo = (nd as i64 - 1 - kmax).max(0) as usize;
+            };
             let won = if jlo > 0 {
                 // Left border: lanes below `jlo` are no candidates (`u16::MAX`, which no sum
                 // reaches), read from a window of `BORDER`: lane j reads `BORDER[128 − jlo + j]`.
@@ -620,19 +722,7 @@ unsafe fn run_band_reg<const N: usize>(
             let Some((bj, mu, off)) = won else {
                 continue;
             };
-            let k = g.min_d + (nd - 1 - bj) as i64;
-            let d = k as f32 + off;
-            row[x] = d;
-            claim(
-                rwcost,
-                rdisp,
-                x,
-                Win {
-                    d,
-                    k: k as i32,
-                    cost: mu,
-                },
-            );
+            write_winner(g, row, rwcost, rdisp, x, bj, mu, off);
         }
         b.lr_finish_row(Isa::Avx2, p, g, row);
     }

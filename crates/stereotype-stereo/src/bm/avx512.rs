@@ -18,8 +18,8 @@ use std::arch::x86_64::*;
 
 use stereotype_core::{Image, ImageViewMut};
 
-use super::avx2::{band_setup, fill_padded, hmin16};
-use super::{Band, BlockMatchParams, Geometry, Win, claim};
+use super::avx2::{RowBufs, band_setup, candidates, hmin16, row_start, texture_step, write_winner};
+use super::{Band, BlockMatchParams, Geometry};
 use crate::cpu::Isa;
 use crate::post;
 use crate::post::RightDisparities;
@@ -187,7 +187,6 @@ unsafe fn run_band_reg<const N: usize>(
     let Some((ylo, yhi, rstart)) = band_setup(p, g, pf_l, pf_r, y0, out, b) else {
         return;
     };
-    let w = pf_l.width();
     let (nd, half, pad) = (g.nd, g.half, g.pad);
     assert!(nd == 32 * N);
     let bs = 2 * half + 1;
@@ -204,52 +203,22 @@ unsafe fn run_band_reg<const N: usize>(
     let iota = unsafe { _mm512_loadu_si512(iota_w.as_ptr().cast()) };
     let mut spill = [0u16; 256];
     for y in ylo..yhi {
-        let ya = y + half;
-        fill_padded(&mut b.rp, pf_r, ya, pad);
-        let l_add = &pf_l.row(ya)[g.x0..g.x1];
-        let sub = if y > ylo {
-            fill_padded(&mut b.rp2, pf_r, y - half - 1, pad);
-            Some(&pf_l.row(y - half - 1)[g.x0..g.x1])
-        } else {
-            None
-        };
-        let row = out.row_mut(y - y0);
-        b.lr_row_start(p);
-        assert!(rstart + ncols + nd - 1 <= b.rp.len() && b.rp.len() == b.rp2.len());
-        assert!(b.colsum.len() == ncols * nd && b.tex.len() == ncols);
-        assert!(l_add.len() == ncols && sub.is_none_or(|s| s.len() == ncols));
-        assert!(b.rcost.len() == w + 2 * pad && b.rj.len() == w + 2 * pad);
-        // The band's buffers borrowed apart, so the compiler may keep their pointers in
-        // registers across the raw stores below.
-        let Band {
-            colsum,
+        let (l_add, sub, bufs) = row_start(p, g, pf_l, pf_r, y, ylo, rstart, b);
+        let RowBufs {
             tex,
             rcost,
             rj,
-            rp,
-            rp2,
             rdisp,
             rwcost,
-            ..
-        } = &mut *b;
-        let (tex, rcost, rj) = (&mut tex[..ncols], &mut rcost[..], &mut rj[..]);
-        let (rdisp, rwcost) = (&mut rdisp[..], &mut rwcost[..]);
-        let ra = rp[rstart..].as_ptr();
-        let rs = rp2[rstart..].as_ptr();
-        let cs0 = colsum.as_mut_ptr();
+            ra,
+            rs,
+            cs0,
+        } = bufs;
+        let row = out.row_mut(y - y0);
         let mut acc = [_mm512_setzero_si512(); N];
         let mut tsum = 0u32;
         for c in 0..ncols {
-            let t = tex[c] + u32::from(l_add[c].abs_diff(cap));
-            let t = match sub {
-                Some(s) => t - u32::from(s[c].abs_diff(cap)),
-                None => t,
-            };
-            tex[c] = t;
-            tsum += t;
-            if c >= bs {
-                tsum -= tex[c - bs];
-            }
+            texture_step(tex, c, l_add, sub, cap, bs, &mut tsum);
             let la = _mm512_set1_epi16(i16::from(l_add[c]));
             // SAFETY: `c < ncols` and `k < N` give `c·nd + 32k + 31 < ncols·nd` (column sums),
             // `(c − bs)·nd + 32k + 31` likewise, and `rstart + c + 32k + 31 ≤
@@ -307,14 +276,9 @@ unsafe fn run_band_reg<const N: usize>(
                     }
                 }
             }
-            if tsum < p.texture_threshold {
+            let Some(jlo) = candidates(p, g, x, tsum) else {
                 continue;
-            }
-            let kmax = x as i64 - half as i64 - g.min_d;
-            if kmax < 1 {
-                continue;
-            }
-            let jlo = (nd as i64 - 1 - kmax).max(0) as usize;
+            };
             let won = if jlo > 0 {
                 // Left border: lanes below `jlo` are no candidates.
                 let mut m = acc;
@@ -327,22 +291,9 @@ unsafe fn run_band_reg<const N: usize>(
             } else {
                 pick::<N>(&acc, 0, ur, p.subpixel, &mut spill)
             };
-            let Some((bj, mu, off)) = won else {
-                continue;
-            };
-            let k = g.min_d + (nd - 1 - bj) as i64;
-            let d = k as f32 + off;
-            row[x] = d;
-            claim(
-                rwcost,
-                rdisp,
-                x,
-                Win {
-                    d,
-                    k: k as i32,
-                    cost: mu,
-                },
-            );
+            if let Some((bj, mu, off)) = won {
+                write_winner(g, row, rwcost, rdisp, x, bj, mu, off);
+            }
         }
         b.lr_finish_row(Isa::Avx512, p, g, row);
     }
