@@ -339,8 +339,9 @@ fn wta_row_impl(
 kernels!(wta_row_impl => wta_row_scalar, wta_row_sse41, wta_row_avx2_auto, wta_row_auto;
     (s: &[u16], nd: usize, win: &mut Winners, rc: &mut [u16], rk: &mut [u16], roff: usize, idx: &[u16]));
 
-/// [`wta_row_impl`] at `isa`; at AVX2 the hand-written kernel of `super::simd` (equal output)
-/// when `nd` is a multiple of 16.
+/// [`wta_row_impl`] at `isa`; from AVX2 up the hand-written kernels (equal output): at AVX-512
+/// `super::simd512`'s for multiples of 32 disparities up to 256, else at AVX2 `super::simd`'s
+/// for multiples of 16.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn wta_row(
     isa: crate::cpu::Isa,
@@ -352,6 +353,12 @@ pub(crate) fn wta_row(
     roff: usize,
     idx: &[u16],
 ) {
+    #[cfg(target_arch = "x86_64")]
+    if isa >= crate::cpu::Isa::Avx512 && nd.is_multiple_of(32) && (32..=256).contains(&nd) {
+        // SAFETY: an `Isa::Avx512` value is only handed out after probing AVX-512F/BW/VL.
+        unsafe { super::simd512::wta_row(s, nd, win, rc, rk, roff, idx) };
+        return;
+    }
     #[cfg(target_arch = "x86_64")]
     if isa >= crate::cpu::Isa::Avx2 && nd.is_multiple_of(16) && nd > 0 {
         // SAFETY: an `Isa::Avx2` value is only handed out after probing AVX2.

@@ -15,6 +15,8 @@
 pub(crate) mod kernels;
 #[cfg(target_arch = "x86_64")]
 mod simd;
+#[cfg(target_arch = "x86_64")]
+mod simd512;
 
 use std::sync::Mutex;
 

@@ -1418,12 +1418,17 @@ mod tests {
             return;
         }
         let mut g = stereotype_testkit::rng(18);
+        let avx512 = std::is_x86_feature_detected!("avx512f")
+            && std::is_x86_feature_detected!("avx512bw");
         for (nd, hi) in [
             (16usize, 5u16),
             (48, 40),
             (128, 3),
             (64, u16::MAX),
             (160, 50),
+            (32, 4),
+            (96, 30),
+            (256, 6),
         ] {
             let w = 29;
             let s: Vec<u16> = (0..w * nd).map(|_| g.random_range(0..=hi)).collect();
@@ -1439,15 +1444,19 @@ mod tests {
                 })
                 .collect();
             let rk0: Vec<u16> = (0..rl).map(|_| g.random_range(0..nd as u16)).collect();
-            let run = |avx: bool| {
+            // 0: scalar, 1: AVX2, 2: AVX-512.
+            let run = |level: u8| {
                 let mut win = Winners::default();
                 win.resize(w);
                 let (mut rc, mut rk) = (rc0.clone(), rk0.clone());
-                if avx {
+                match level {
                     // SAFETY: probed above.
-                    unsafe { wta_row_avx2(&s, nd, &mut win, &mut rc, &mut rk, roff, &idx) };
-                } else {
-                    kernels::wta_row_scalar(&s, nd, &mut win, &mut rc, &mut rk, roff, &idx);
+                    1 => unsafe { wta_row_avx2(&s, nd, &mut win, &mut rc, &mut rk, roff, &idx) },
+                    // SAFETY: probed above (the caller checks `avx512`).
+                    2 => unsafe {
+                        super::super::simd512::wta_row(&s, nd, &mut win, &mut rc, &mut rk, roff, &idx)
+                    },
+                    _ => kernels::wta_row_scalar(&s, nd, &mut win, &mut rc, &mut rk, roff, &idx),
                 }
                 let Winners {
                     best,
@@ -1459,7 +1468,11 @@ mod tests {
                 } = win;
                 (best, minc, second, cm, cp, rc, rk)
             };
-            assert!(run(true) == run(false), "nd {nd} hi {hi}");
+            let want = run(0);
+            assert!(run(1) == want, "nd {nd} hi {hi}");
+            if avx512 && nd % 32 == 0 {
+                assert!(run(2) == want, "nd {nd} hi {hi}: AVX-512");
+            }
         }
     }
 }
