@@ -1418,8 +1418,8 @@ mod tests {
             return;
         }
         let mut g = stereotype_testkit::rng(18);
-        let avx512 = std::is_x86_feature_detected!("avx512f")
-            && std::is_x86_feature_detected!("avx512bw");
+        let avx512 =
+            std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512bw");
         for (nd, hi) in [
             (16usize, 5u16),
             (48, 40),
@@ -1454,7 +1454,9 @@ mod tests {
                     1 => unsafe { wta_row_avx2(&s, nd, &mut win, &mut rc, &mut rk, roff, &idx) },
                     // SAFETY: probed above (the caller checks `avx512`).
                     2 => unsafe {
-                        super::super::simd512::wta_row(&s, nd, &mut win, &mut rc, &mut rk, roff, &idx)
+                        super::super::simd512::wta_row(
+                            &s, nd, &mut win, &mut rc, &mut rk, roff, &idx,
+                        )
                     },
                     _ => kernels::wta_row_scalar(&s, nd, &mut win, &mut rc, &mut rk, roff, &idx),
                 }

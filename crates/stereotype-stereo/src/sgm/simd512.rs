@@ -134,7 +134,11 @@ unsafe fn wta_row_n<const N: usize>(
                 _mm512_set1_epi16(rk[q] as i16),
             );
             for j in (0..N).rev() {
-                let (bc, bk) = if j == 0 { (ec, ek) } else { (wc[j - 1], wk[j - 1]) };
+                let (bc, bk) = if j == 0 {
+                    (ec, ek)
+                } else {
+                    (wc[j - 1], wk[j - 1])
+                };
                 wc[j] = _mm512_permutex2var_epi16(wc[j], up, bc);
                 wk[j] = _mm512_permutex2var_epi16(wk[j], up, bk);
             }
