@@ -34,6 +34,8 @@ pub mod alignment;
 pub mod bm;
 pub mod cpu;
 mod error;
+#[cfg(target_arch = "x86_64")]
+mod lanes512;
 pub mod metrics;
 pub mod output;
 pub mod post;

@@ -18,9 +18,10 @@ use std::arch::x86_64::*;
 
 use stereotype_core::{Image, ImageViewMut};
 
-use super::avx2::{RowBufs, band_setup, candidates, hmin16, row_start, texture_step, write_winner};
+use super::avx2::{RowBufs, band_setup, candidates, row_start, texture_step, write_winner};
 use super::{Band, BlockMatchParams, Geometry};
 use crate::cpu::Isa;
+use crate::lanes512::first_min_u16;
 use crate::post;
 use crate::post::RightDisparities;
 
@@ -103,40 +104,7 @@ fn pick<const N: usize>(
     spill: &mut [u16; 256],
 ) -> Option<(usize, u32, f32)> {
     let nd = 32 * N;
-    let mut v = a[0];
-    for &x in &a[1..] {
-        v = _mm512_min_epu16(v, x);
-    }
-    let half = _mm256_min_epu16(_mm512_castsi512_si256(v), _mm512_extracti64x4_epi64::<1>(v));
-    let minv = hmin16(half);
-    let mv = _mm512_set1_epi16(minv as i16);
-    // The lowest lane equal to the minimum: registers from the last down, each one's lowest
-    // set bit replacing the answer when it has one (selects, no branch on the position).
-    let mut bj = 0usize;
-    if N <= 4 {
-        // Up to 128 lanes: two 64-bit masks and one select, no branch on where the minimum lies.
-        let eq = |k: usize| {
-            if k < N {
-                u64::from(_mm512_cmpeq_epi16_mask(a[k], mv))
-            } else {
-                0
-            }
-        };
-        let (lo, hi) = (eq(0) | eq(1) << 32, eq(2) | eq(3) << 32);
-        bj = if N <= 2 || lo != 0 {
-            lo.trailing_zeros() as usize
-        } else {
-            64 + hi.trailing_zeros() as usize
-        };
-    } else {
-        for (k, &x) in a.iter().enumerate() {
-            let m = _mm512_cmpeq_epi16_mask(x, mv);
-            if m != 0 {
-                bj = 32 * k + m.trailing_zeros() as usize;
-                break;
-            }
-        }
-    }
+    let (minv, bj) = first_min_u16(a);
     let mu = u32::from(minv);
     if ur > 0 {
         // A lane ≤ the threshold that is a candidate (≠ u16::MAX), away from the winner.

@@ -10,15 +10,7 @@
 use std::arch::x86_64::*;
 
 use super::kernels::Winners;
-
-/// Minimum of 32 `u16` lanes.
-#[target_feature(enable = "avx512f,avx512bw")]
-#[inline]
-fn hmin32(v: __m512i) -> u16 {
-    let m = _mm256_min_epu16(_mm512_castsi512_si256(v), _mm512_extracti64x4_epi64::<1>(v));
-    let m = _mm_min_epu16(_mm256_castsi256_si128(m), _mm256_extracti128_si256::<1>(m));
-    (_mm_cvtsi128_si32(_mm_minpos_epu16(m)) & 0xffff) as u16
-}
+use crate::lanes512::{first_min_u16, hmin_u16};
 
 /// Thirty-two `u16` lanes at `p`.
 ///
@@ -146,47 +138,23 @@ unsafe fn wta_row_n<const N: usize>(
         // SAFETY: `32k + 31 < nd` for `k < N`: inside `s[x·nd..(x + 1)·nd]` and `idx` (`≥ nd`
         // lanes); the `near` window as noted below (`near` has `2·nd + 16` lanes).
         unsafe {
-            let mut vmin = ones;
-            for k in 0..N {
-                let o = 32 * k;
-                let a = ld(sp.add(o));
-                vmin = _mm512_min_epu16(vmin, a);
+            let a: [__m512i; N] = std::array::from_fn(|k| ld(sp.add(32 * k)));
+            for (k, &a) in a.iter().enumerate() {
                 let lt = _mm512_cmplt_epu16_mask(a, wc[k]);
-                wk[k] = _mm512_mask_blend_epi16(lt, wk[k], ld(idx.as_ptr().add(o)));
+                wk[k] = _mm512_mask_blend_epi16(lt, wk[k], ld(idx.as_ptr().add(32 * k)));
                 wc[k] = _mm512_min_epu16(a, wc[k]);
             }
-            let mn = hmin32(vmin);
-            let mv = _mm512_set1_epi16(mn as i16);
-            let mut kb = 0usize;
-            if N <= 2 {
-                let eq = |k: usize| {
-                    if k < N {
-                        u64::from(_mm512_cmpeq_epi16_mask(ld(sp.add(32 * k)), mv))
-                    } else {
-                        0
-                    }
-                };
-                kb = (eq(0) | eq(1) << 32).trailing_zeros() as usize;
-            } else {
-                for k in 0..N {
-                    let m = _mm512_cmpeq_epi16_mask(ld(sp.add(32 * k)), mv);
-                    if m != 0 {
-                        kb = 32 * k + m.trailing_zeros() as usize;
-                        break;
-                    }
-                }
-            }
+            let (mn, kb) = first_min_u16(&a);
             // Runner-up: the minimum with lanes kb − 1 ..= kb + 1 masked to u16::MAX. The
             // window `near[nd − kb + o..][..32]` lies in `1 ..= 2·nd − 1` (`kb < nd`).
             let mut v2 = ones;
             let np = near.as_ptr().add(nd - kb);
-            for k in 0..N {
-                let o = 32 * k;
-                v2 = _mm512_min_epu16(v2, _mm512_or_si512(ld(sp.add(o)), ld(np.add(o))));
+            for (k, &a) in a.iter().enumerate() {
+                v2 = _mm512_min_epu16(v2, _mm512_or_si512(a, ld(np.add(32 * k))));
             }
             best[x] = kb as u16;
             minc[x] = mn;
-            second[x] = hmin32(v2);
+            second[x] = hmin_u16(v2);
             // `kb < nd`: the neighbours read are inside this pixel's `nd` sums.
             cm[x] = if kb > 0 { *sp.add(kb - 1) } else { 0 };
             cp[x] = if kb + 1 < nd { *sp.add(kb + 1) } else { 0 };
