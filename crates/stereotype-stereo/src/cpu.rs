@@ -7,7 +7,7 @@
 //! integer outputs are identical by construction; the tests still compare them.
 //!
 //! [`Isa::Avx512`] adds hand-written 512-bit kernels where they were measured faster (BM's band,
-//! SGM's Hamming costs); every other kernel runs its AVX2 build at that level.
+//! SGM's Hamming costs and winners); every other kernel runs its AVX2 build at that level.
 
 use std::sync::OnceLock;
 
