@@ -31,23 +31,25 @@ unsafe fn absdiff16(p: *const u8, l: __m256i) -> __m256i {
     _mm256_abs_epi16(_mm256_sub_epi16(r, l))
 }
 
-/// All-ones at 128..=130, zero elsewhere: the window `EXCLUDE[129 − bj ..]` over the disparity
-/// lanes masks out the winner `bj` and its two neighbours from the uniqueness test.
-#[repr(align(32))]
-struct Exclude([u16; 288]);
-static EXCLUDE: Exclude = {
-    let mut t = [0u16; 288];
-    t[128] = u16::MAX;
-    t[129] = u16::MAX;
-    t[130] = u16::MAX;
-    Exclude(t)
+/// All-ones at 255..=257, zero elsewhere: the window `NEAR[256 − bj ..]` over the disparity
+/// lanes is all-ones exactly at the winner `bj` and its two neighbours (lane `j` reads
+/// `NEAR[256 − bj + j]`); `bj < nd ≤ 256` keeps the window inside the table. The register
+/// bands (AVX2 and AVX-512) OR it into the sums to leave those lanes out of the uniqueness test.
+#[repr(align(64))]
+pub(super) struct Near(pub(super) [u16; 512]);
+pub(super) static NEAR: Near = {
+    let mut t = [0u16; 512];
+    t[255] = u16::MAX;
+    t[256] = u16::MAX;
+    t[257] = u16::MAX;
+    Near(t)
 };
 
 /// Horizontal minimum of 16 `u16` lanes (a safe `#[target_feature]` function, Rust ≥ 1.86 as
 /// the rest of the workspace's SIMD code; callable only from AVX2 code).
 #[target_feature(enable = "avx2")]
 #[inline]
-pub(super) fn hmin16(v: __m256i) -> u16 {
+fn hmin16(v: __m256i) -> u16 {
     let m = _mm_min_epu16(_mm256_castsi256_si128(v), _mm256_extracti128_si256::<1>(v));
     (_mm_cvtsi128_si32(_mm_minpos_epu16(m)) & 0xffff) as u16
 }
@@ -98,89 +100,41 @@ pub(crate) unsafe fn run_band_mem(
     out: &mut ImageViewMut<'_, f32>,
     b: &mut Band<u16>,
 ) {
-    let (w, h) = (pf_l.width(), pf_l.height());
-    let (nd, half) = (g.nd, g.half);
+    let Some((ylo, yhi, rstart)) = band_setup(p, g, pf_l, pf_r, y0, out, b) else {
+        return;
+    };
+    let (nd, half, pad) = (g.nd, g.half, g.pad);
     let bs = 2 * half + 1;
     let nch = nd / 16;
     let ncols = g.x1 - g.x0;
     let cap = p.prefilter_cap as u8;
-    let pad = g.pad;
-    b.colsum.clear();
-    b.colsum.resize(ncols * nd, 0);
-    b.tex.clear();
-    b.tex.resize(ncols, 0);
     b.acc.clear();
     b.acc.resize(nd, 0);
-    b.rcost.resize(w + 2 * pad, u16::MAX);
-    b.rj.resize(w + 2 * pad, 0);
-    b.rp.resize(w + 2 * pad, 0);
-    b.rp2.resize(w + 2 * pad, 0);
-    b.lr_resize(w);
-    let bh = out.height();
-    for i in 0..bh {
-        out.row_mut(i).fill(f32::NAN);
-    }
-    let ylo = y0.max(half);
-    let yhi = (y0 + bh).min(h - half);
-    if ylo >= yhi {
-        return;
-    }
-    let rstart = (pad as i64 + g.x0 as i64 - (g.min_d + nd as i64 - 1)) as usize;
-    let fill_padded = |dst: &mut Vec<u8>, y: usize| {
-        let src = pf_r.row(y);
-        dst[..pad].fill(src[0]);
-        dst[pad..pad + w].copy_from_slice(src);
-        dst[pad + w..].fill(src[w - 1]);
-    };
-    // Column sums of rows ylo − half .. ylo + half − 1 (the last row enters in the fused pass).
-    for y in ylo - half..ylo + half {
-        fill_padded(&mut b.rp, y);
-        let l = &pf_l.row(y)[g.x0..g.x1];
-        let r = &b.rp[rstart..rstart + ncols + nd - 1];
-        super::kernels::colsum_u16(crate::cpu::Isa::Avx2, &mut b.colsum, l, r, nd, true);
-        for (t, &v) in b.tex.iter_mut().zip(l) {
-            *t += u32::from(v.abs_diff(cap));
-        }
-    }
     let ur = p.uniqueness_ratio;
     let all_costs = p.lr_max_diff.is_some() && p.lr_right == RightDisparities::AllCosts;
     let ones = _mm256_set1_epi16(-1);
     let iota = _mm256_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
     for y in ylo..yhi {
-        let ya = y + half;
-        fill_padded(&mut b.rp, ya);
-        let l_add = &pf_l.row(ya)[g.x0..g.x1];
-        let sub = if y > ylo {
-            fill_padded(&mut b.rp2, y - half - 1);
-            Some(&pf_l.row(y - half - 1)[g.x0..g.x1])
-        } else {
-            None
-        };
+        let (l_add, sub, bufs) = row_start(p, g, pf_l, pf_r, y, ylo, rstart, b);
+        let RowBufs {
+            tex,
+            rcost,
+            rj,
+            rdisp,
+            rwcost,
+            ra,
+            rs,
+            cs0,
+            acc,
+        } = bufs;
         let row = out.row_mut(y - y0);
-        b.lr_row_start(p);
-        b.acc.fill(0);
-        // Bounds, once per row: the right rows cover `rstart + ncols + nd − 1` bytes, the column
-        // sums `ncols · nd` lanes, the accumulator `nd`, the right winners `xr0 + nd ≤ w + 2·pad`.
-        assert!(rstart + ncols + nd - 1 <= b.rp.len() && b.rp.len() == b.rp2.len());
-        assert!(b.colsum.len() == ncols * nd && b.acc.len() == nd && nd % 16 == 0);
-        assert!(l_add.len() == ncols && sub.is_none_or(|s| s.len() == ncols));
-        assert!(b.rcost.len() == w + 2 * pad && b.rj.len() == w + 2 * pad);
-        let ra = b.rp[rstart..].as_ptr();
-        let rs = b.rp2[rstart..].as_ptr();
-        let cs0 = b.colsum.as_mut_ptr();
-        let accp = b.acc.as_mut_ptr();
+        acc.fill(0);
+        // The accumulator holds `nd` lanes (the column sums and right rows: `row_start`).
+        assert!(acc.len() == nd && nd.is_multiple_of(16));
+        let accp = acc.as_mut_ptr();
         let mut tsum = 0u32;
         for c in 0..ncols {
-            let t = b.tex[c] + u32::from(l_add[c].abs_diff(cap));
-            let t = match sub {
-                Some(s) => t - u32::from(s[c].abs_diff(cap)),
-                None => t,
-            };
-            b.tex[c] = t;
-            tsum += t;
-            if c >= bs {
-                tsum -= b.tex[c - bs];
-            }
+            texture_step(tex, c, l_add, sub, cap, bs, &mut tsum);
             let la = _mm256_set1_epi16(i16::from(l_add[c]));
             let ls = _mm256_set1_epi16(i16::from(sub.map_or(0, |s| s[c])));
             let mut vmin = ones;
@@ -212,11 +166,11 @@ pub(crate) unsafe fn run_band_mem(
             let x = g.x0 + c - half;
             if all_costs {
                 let xr0 = (pad as i64 + x as i64 - (g.min_d + nd as i64 - 1)) as usize;
-                assert!(xr0 + nd <= b.rcost.len());
+                assert!(xr0 + nd <= rcost.len());
                 // SAFETY: `xr0 + nd ≤ rcost.len() = rj.len()` (asserted) and `16k + 15 < nd`.
                 unsafe {
-                    let rc = b.rcost.as_mut_ptr().add(xr0);
-                    let rj = b.rj.as_mut_ptr().add(xr0);
+                    let rc = rcost.as_mut_ptr().add(xr0);
+                    let rj = rj.as_mut_ptr().add(xr0);
                     for k in 0..nch {
                         let o = 16 * k;
                         let a = _mm256_loadu_si256(accp.add(o).cast());
@@ -231,20 +185,15 @@ pub(crate) unsafe fn run_band_mem(
                     }
                 }
             }
-            if tsum < p.texture_threshold {
+            let Some(jlo) = candidates(p, g, x, tsum) else {
                 continue;
-            }
-            let kmax = x as i64 - half as i64 - g.min_d;
-            if kmax < 1 {
-                continue;
-            }
-            let jlo = (nd as i64 - 1 - kmax).max(0) as usize;
-            let acc = &b.acc[..];
+            };
+            let acc = &acc[..];
             if jlo > 0 {
                 // Left border (`match_left_border`): the reference winner over `acc[jlo..]`.
                 if let Some(win) = super::wta(p, g, acc, jlo, hmin16(vmin)) {
                     row[x] = win.d;
-                    b.note_winner(x, win);
+                    claim(rwcost, rdisp, x, win);
                 }
                 continue;
             }
@@ -295,24 +244,15 @@ pub(crate) unsafe fn run_band_mem(
                     continue;
                 }
             }
-            let kk = nd - 1 - bj;
-            let mut d = (g.min_d + kk as i64) as f32;
+            let mut off = 0.0;
             if p.subpixel && bj > 0 && bj + 1 < nd {
-                d += post::parabola_offset(
+                off = post::parabola_offset(
                     f32::from(acc[bj + 1]),
                     mu as f32,
                     f32::from(acc[bj - 1]),
                 );
             }
-            row[x] = d;
-            b.note_winner(
-                x,
-                Win {
-                    d,
-                    k: (g.min_d + kk as i64) as i32,
-                    cost: mu,
-                },
-            );
+            write_winner(g, row, rwcost, rdisp, x, bj, mu, off);
         }
         b.lr_finish_row(Isa::Avx2, p, g, row);
     }
@@ -365,7 +305,7 @@ pub(super) fn band_setup(
 }
 
 /// Row `y` of the prefiltered right image with `pad` replicated pixels on each side.
-pub(super) fn fill_padded(dst: &mut [u8], pf_r: &Image<u8>, y: usize, pad: usize) {
+fn fill_padded(dst: &mut [u8], pf_r: &Image<u8>, y: usize, pad: usize) {
     let src = pf_r.row(y);
     let w = src.len();
     dst[..pad].fill(src[0]);
@@ -439,11 +379,9 @@ fn pick<const N: usize, const BORDER: bool>(
     let mu = u32::from(minv);
     if ur > 0 {
         // The smallest sum outside `bj − 1 ..= bj + 1`: those three lanes are OR-ed to
-        // `u16::MAX` with a window of `EXCLUDE` (lane j reads `EXCLUDE[129 − bj + j]`, which
-        // is all-ones exactly for `j − bj ∈ {−1, 0, 1}`), so the minimum is `u16::MAX` when no
-        // other sum exists — the reference's "no second" case. `bj < nd ≤ 128`: the window
-        // `[129 − bj, 129 − bj + nd)` lies in `[2, 257)`.
-        let ex = &EXCLUDE.0[129 - bj..129 - bj + nd];
+        // `u16::MAX` with a window of `NEAR`, so the minimum is `u16::MAX` when no other sum
+        // exists — the reference's "no second" case.
+        let ex = &NEAR.0[256 - bj..256 - bj + nd];
         let ones = _mm256_set1_epi16(-1);
         let mut m = ones;
         for (k, &x) in a.iter().enumerate() {
@@ -485,6 +423,8 @@ pub(super) struct RowBufs<'a> {
     pub(super) rs: *const u8,
     /// The column sums, `ncols · nd` lanes.
     pub(super) cs0: *mut u16,
+    /// The box sums of the memory band (the register bands keep theirs in registers).
+    pub(super) acc: &'a mut [u16],
 }
 
 /// The start of output row `y` of a register band: the padded right rows entering (`y + half`)
@@ -527,9 +467,11 @@ pub(super) fn row_start<'a, 'b>(
         rp2,
         rdisp,
         rwcost,
+        acc,
         ..
     } = b;
     let bufs = RowBufs {
+        acc,
         tex: &mut tex[..ncols],
         rcost,
         rj,
@@ -647,6 +589,7 @@ unsafe fn run_band_reg<const N: usize>(
             ra,
             rs,
             cs0,
+            ..
         } = bufs;
         let row = out.row_mut(y - y0);
         let mut acc = [_mm256_setzero_si256(); N];

@@ -3,10 +3,11 @@
 //! of the 32 registers) and the per-pixel winner taken from compare masks instead of
 //! horizontal scans:
 //!
-//! - first minimum: one `vpcmpeqw` mask per register and the lowest set bit (no early-exit
-//!   loop, so no branch on where the minimum lies);
-//! - uniqueness: one `vpcmpuw ≤ threshold` mask per register with the winner's three lanes
-//!   cleared; the pixel is rejected when any bit is left;
+//! - first minimum: one `vpcmpeqw` mask per register, for up to 128 disparities two 64-bit
+//!   masks and one select, above that the lowest non-empty mask (`crate::lanes512`);
+//! - uniqueness: one `vpcmpuw ≤ threshold` mask per register, the winner's three lanes OR-ed
+//!   to `u16::MAX` first by a window of `avx2::NEAR`; the pixel is rejected when any bit is
+//!   set;
 //! - the left border (`match_left_border`): lanes of disparities whose window leaves the right
 //!   image are set to `u16::MAX` by a mask, then the same winner runs (the scalar reference
 //!   handled those pixels in the AVX2 band).
@@ -18,7 +19,7 @@ use std::arch::x86_64::*;
 
 use stereotype_core::{Image, ImageViewMut};
 
-use super::avx2::{RowBufs, band_setup, candidates, row_start, texture_step, write_winner};
+use super::avx2::{NEAR, RowBufs, band_setup, candidates, row_start, texture_step, write_winner};
 use super::{Band, BlockMatchParams, Geometry};
 use crate::cpu::Isa;
 use crate::lanes512::first_min_u16;
@@ -73,19 +74,6 @@ pub(crate) unsafe fn run_band_u16(
         }
     }
 }
-
-/// All-ones at 255..=257, zero elsewhere: the window `NEAR[256 − bj ..]` over the disparity
-/// lanes is all-ones exactly at the winner `bj` and its two neighbours (lane `j` reads
-/// `NEAR[256 − bj + j]`); `bj < 256` keeps the window inside the table.
-#[repr(align(64))]
-struct Near([u16; 512]);
-static NEAR: Near = {
-    let mut t = [0u16; 512];
-    t[255] = u16::MAX;
-    t[256] = u16::MAX;
-    t[257] = u16::MAX;
-    Near(t)
-};
 
 /// The winner of one pixel from its box sums `a` (lanes below `jlo` already `u16::MAX`):
 /// `(bj, min cost, sub-pixel offset)`, or `None` when the uniqueness test rejects it. The
@@ -181,6 +169,7 @@ unsafe fn run_band_reg<const N: usize>(
             ra,
             rs,
             cs0,
+            ..
         } = bufs;
         let row = out.row_mut(y - y0);
         let mut acc = [_mm512_setzero_si512(); N];
