@@ -165,6 +165,57 @@ pub struct Landing {
     /// lies on the pressing finger's own: that finger was flatter than the shift assumes
     /// (fast-typist-s34 and noisy-webcam-s74 typed `m` for the middle finger's `k`).
     pub pad_offset_mm: f64,
+    /// Landings seen at a knuckle well above the pad (see [`KnuckleLanding`]); `None` turns
+    /// them off.
+    pub knuckle: Option<KnuckleLanding>,
+}
+
+/// A landing seen at a knuckle far above the pad: a finger that curls to press a key nearer
+/// the typist hides its pad under its own middle joint, and the top of its silhouette is that
+/// joint, 13–16 mm above the pad — as high as a hovering pad reads. It comes down with the
+/// press all the same, in place, by a hover's height and the travel, and stops dead on the key
+/// bottom, where a hovering finger does not come down that far. It is a [`Landing`] (the same
+/// dwell, armed the same way, the same shift toward the typist for the lookup) with a longer
+/// stroke and a higher ceiling.
+///
+/// Two things look alike and are refused. A finger that uncurls back over its home key (the
+/// silhouette's top goes from the joint to the pad, 12–15 mm lower, without the finger going
+/// down) dwells where it hovered before: when the finger's last still level (its rest) is a
+/// hover, above [`Landing::max_height_mm`], the dwell must lie `away_mm` from where that was;
+/// when its rest is low, the dwell must go below it, as every landing must. And a reach whose
+/// top slides along the finger while it comes down moves in the keyboard plane: the descent
+/// must stay within `travel_mm` of the dwell.
+///
+/// Measured on 40 simulated clips (docs/bench/2026-12-13-typing.md): the left middle finger's
+/// `c`, missed in most pangrams, is found in 9 of 19 clips.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KnuckleLanding {
+    /// Descent within [`PressParams::stroke_window_ms`] (mm; default 12: a hover of 12 mm plus
+    /// the 4-mm travel, less the jitter; 8 on a printed keyboard, which has no travel).
+    pub stroke_mm: f64,
+    /// Largest descent (mm; default 25): a joint over a hovering finger reads 25–28 mm, and a
+    /// longer "descent" is a misread height (another surface matched) coming back.
+    pub max_stroke_mm: f64,
+    /// Highest the finger may read while still (mm above the key tops; default 18).
+    pub max_height_mm: f64,
+    /// Largest move in the keyboard plane from the top of the descent to the dwell (mm;
+    /// default 5).
+    pub travel_mm: f64,
+    /// Distance the dwell must keep from where the finger last sat still (mm; default 9.5,
+    /// half a key).
+    pub away_mm: f64,
+}
+
+impl Default for KnuckleLanding {
+    fn default() -> Self {
+        Self {
+            stroke_mm: 12.0,
+            max_stroke_mm: 25.0,
+            max_height_mm: 18.0,
+            travel_mm: 5.0,
+            away_mm: 9.5,
+        }
+    }
 }
 
 /// A third way a press shows, for thumbs on a keyboard with travel: the median of the thumb's
@@ -211,6 +262,7 @@ impl Default for Landing {
             spread_mm: 2.5,
             max_height_mm: 8.0,
             pad_offset_mm: 10.0,
+            knuckle: Some(KnuckleLanding::default()),
         }
     }
 }
@@ -248,6 +300,14 @@ impl PressParams {
                 min_tap_speed_mm_s: 40.0,
                 tap_window_ms: 60.0,
             },
+            // Paper has no travel: the joint comes down by the hover's height alone.
+            landing: Some(Landing {
+                knuckle: Some(KnuckleLanding {
+                    stroke_mm: 8.0,
+                    ..KnuckleLanding::default()
+                }),
+                ..Landing::default()
+            }),
             ..Self::default()
         }
     }
@@ -355,6 +415,27 @@ impl PressParams {
             if !(l.pad_offset_mm.is_finite() && l.pad_offset_mm.abs() < 30.0) {
                 return bad("landing pad_offset_mm", l.pad_offset_mm, "|value| < 30 mm");
             }
+            if let Some(k) = l.knuckle {
+                if !(k.stroke_mm.is_finite() && k.stroke_mm > 0.0) {
+                    return bad("knuckle stroke_mm", k.stroke_mm, "a finite value > 0 mm");
+                }
+                if !(k.max_stroke_mm >= k.stroke_mm && k.max_stroke_mm < 100.0) {
+                    return bad(
+                        "knuckle max_stroke_mm",
+                        k.max_stroke_mm,
+                        "stroke_mm ≤ value < 100 mm",
+                    );
+                }
+                if !(k.max_height_mm.is_finite() && k.max_height_mm.abs() < 50.0) {
+                    return bad("knuckle max_height_mm", k.max_height_mm, "|value| < 50 mm");
+                }
+                if !(k.travel_mm >= 0.0 && k.travel_mm < 50.0) {
+                    return bad("knuckle travel_mm", k.travel_mm, "0 ≤ value < 50 mm");
+                }
+                if !(k.away_mm >= 0.0 && k.away_mm < 100.0) {
+                    return bad("knuckle away_mm", k.away_mm, "0 ≤ value < 100 mm");
+                }
+            }
         }
         if !(self.lookup.max_distance_mm >= 0.0 && self.lookup.max_distance_mm.is_finite()) {
             return bad(
@@ -440,6 +521,10 @@ struct Held {
 struct FingerState {
     /// Recent (t_ms, height) samples, oldest first.
     history: [(f64, f64); HISTORY],
+    /// Positions of those samples (mm).
+    pos_hist: [[f64; 2]; HISTORY],
+    /// Where the finger sat when its rest level was last taken (mm).
+    rest_pos: Option<[f64; 2]>,
     len: usize,
     missing: usize,
     contact_pos: Option<[f64; 2]>,
@@ -492,6 +577,11 @@ impl FingerState {
                 (a.min(h), b.max(h))
             });
         if hi - lo < REST_SPREAD_MM {
+            let n = REST_SAMPLES as f64;
+            let sum = self.pos_hist[self.len - REST_SAMPLES..self.len]
+                .iter()
+                .fold([0.0, 0.0], |a, q| [a[0] + q[0], a[1] + q[1]]);
+            self.rest_pos = Some([sum[0] / n, sum[1] / n]);
             last.sort_by(f64::total_cmp);
             self.rest_h = Some(last[REST_SAMPLES / 2]);
         }
@@ -506,12 +596,14 @@ impl FingerState {
             (h, h, 0.0)
         };
     }
-    fn push(&mut self, t: f64, h: f64) {
+    fn push(&mut self, t: f64, h: f64, pos: [f64; 2]) {
         if self.len == HISTORY {
             self.history.rotate_left(1);
+            self.pos_hist.rotate_left(1);
             self.len -= 1;
         }
         self.history[self.len] = (t, h);
+        self.pos_hist[self.len] = pos;
         self.len += 1;
     }
     /// Mean downward speed over the samples within `window_ms` of the newest.
@@ -553,6 +645,48 @@ impl FingerState {
             [(_, a)] => a,
             [] => f64::NAN,
         }
+    }
+    /// Whether the dwell that just lasted long enough is a [`KnuckleLanding`]: `stroke` is
+    /// how far the newest sample lies below the peak, `below_rest` whether the dwell lies
+    /// below the rest level (see [`PressDetector`]'s landing), `pos` the newest position.
+    fn knuckle_landed(
+        &self,
+        k: &KnuckleLanding,
+        l: &Landing,
+        stroke: f64,
+        below_rest: bool,
+        pos: [f64; 2],
+        window_ms: f64,
+    ) -> bool {
+        let hovered = self.rest_h.is_some_and(|r| r > l.max_height_mm);
+        stroke >= k.stroke_mm
+            && stroke <= k.max_stroke_mm
+            && self.still.1 <= k.max_height_mm
+            && (below_rest || hovered)
+            && self
+                .rest_pos
+                .is_none_or(|q| (q[0] - pos[0]).hypot(q[1] - pos[1]) >= k.away_mm)
+            && self
+                .peak_travel(window_ms)
+                .is_some_and(|(_, d)| d <= k.travel_mm)
+    }
+    /// The highest 3-sample median within `window_ms` and how far the finger has moved since.
+    fn peak_travel(&self, window_ms: f64) -> Option<(f64, f64)> {
+        let hist = &self.history[..self.len];
+        let &(t1, _) = hist.last()?;
+        let q1 = self.pos_hist[self.len - 1];
+        hist.windows(3)
+            .enumerate()
+            .filter(|(_, w)| t1 - w[1].0 <= window_ms)
+            .map(|(k, w)| {
+                let (a, b, c) = (w[0].1, w[1].1, w[2].1);
+                let q = self.pos_hist[k + 1];
+                (
+                    a.max(b).min(a.min(b).max(c)),
+                    (q[0] - q1[0]).hypot(q[1] - q1[1]),
+                )
+            })
+            .max_by(|a, b| a.0.total_cmp(&b.0))
     }
     /// The highest 3-sample median within `window_ms` of the newest sample (see
     /// [`FingerState::stroke`]).
@@ -746,7 +880,7 @@ impl PressDetector {
             st.thumb_armed = false;
         }
         st.last_pos = Some(s.pos_mm);
-        st.push(t_ms, s.height_mm);
+        st.push(t_ms, s.height_mm, s.pos_mm);
         if let Some(l) = p.landing {
             st.update_still(s.height_mm, l.spread_mm);
             if s.height_mm > l.max_height_mm + l.spread_mm {
@@ -812,12 +946,14 @@ impl PressDetector {
             .map_or(0.0, |r| r.min(0.0));
         let landed = p.landing.filter(|l| {
             let (_, hi, ms) = st.still;
-            s.finger.digit != 1
-                && st.landing_armed
-                && ms >= l.still_ms
-                && hi <= l.max_height_mm
-                && rest_level.is_none_or(|r| hi < r)
-                && st.stroke(p.stroke_window_ms) >= l.stroke_mm
+            s.finger.digit != 1 && st.landing_armed && ms >= l.still_ms && {
+                let stroke = st.stroke(p.stroke_window_ms);
+                let below_rest = rest_level.is_none_or(|r| hi < r);
+                (below_rest && stroke >= l.stroke_mm && hi <= l.max_height_mm)
+                    || l.knuckle.is_some_and(|k| {
+                        st.knuckle_landed(&k, l, stroke, below_rest, s.pos_mm, p.stroke_window_ms)
+                    })
+            }
         });
         let (fires, confidence, speed) = match p.keyboard {
             KeyboardKind::Mechanical { press_depth_mm, .. } => {
@@ -1321,6 +1457,186 @@ mod tests {
             1,
             "{ev:?}"
         );
+    }
+
+    /// `finger` through `track` at 60 fps (built-in ANSI layout): each frame its height and
+    /// position, or `None` where it was not seen.
+    fn run_track(
+        params: PressParams,
+        finger: Finger,
+        track: &[Option<(f64, [f64; 2])>],
+    ) -> Vec<KeyEvent> {
+        let layout = Layout::builtin("ansi-104").unwrap();
+        let mut det = PressDetector::new(params).unwrap();
+        let mut out = Vec::new();
+        for (i, t) in track.iter().enumerate() {
+            let samples: Vec<TipSample> = t.iter().map(|&(h, q)| sample(finger, q, h)).collect();
+            det.update(i, i as f64 * 1000.0 / 60.0, &samples, &layout, &mut out);
+        }
+        out
+    }
+
+    /// The left middle finger pressing `c` in the simulated `quickstart` clip (frames 107–165
+    /// of its trace): it hovers over `d` reading +12.3 mm (true +12), curls toward `c`, lost
+    /// for a few frames, and its pad goes under its middle joint; the joint reads +25 mm over
+    /// the hover, comes down in place to +11.3…+11.8 (true pad −4 mm), dwells, rises, and the
+    /// finger uncurls back over `d`, where the silhouette's top drops from the joint (+25.6) to
+    /// the pad (+12.0) 14 mm away.
+    const CURLED_C: &[Option<(f64, [f64; 2])>] = &[
+        Some((12.34, [80.95, 76.96])),
+        Some((12.25, [81.35, 77.83])),
+        Some((12.34, [81.43, 78.07])),
+        Some((12.4, [81.43, 78.07])),
+        Some((12.5, [81.28, 77.99])),
+        Some((12.37, [81.71, 78.08])),
+        Some((12.4, [81.48, 78.04])),
+        Some((12.26, [81.7, 78.13])),
+        Some((12.2, [81.69, 78.17])),
+        Some((12.44, [81.9, 77.99])),
+        Some((12.27, [81.7, 78.1])),
+        Some((12.31, [81.61, 78.06])),
+        Some((12.29, [81.71, 78.07])),
+        Some((12.47, [81.74, 77.93])),
+        Some((12.27, [81.53, 78.06])),
+        None,
+        Some((12.12, [81.68, 78.16])),
+        Some((12.43, [81.37, 77.93])),
+        Some((12.48, [81.52, 77.88])),
+        Some((12.08, [81.34, 78.14])),
+        Some((12.03, [81.67, 78.21])),
+        Some((12.02, [81.59, 78.17])),
+        Some((12.25, [81.71, 78.03])),
+        Some((13.8, [82.75, 78.14])),
+        Some((15.05, [85.5, 80.69])),
+        None,
+        None,
+        Some((25.55, [93.5, 85.09])),
+        Some((24.97, [94.78, 86.48])),
+        Some((23.97, [94.69, 85.26])),
+        None,
+        Some((16.68, [95.28, 84.11])),
+        Some((14.65, [95.11, 83.43])),
+        Some((11.61, [94.99, 83.7])),
+        Some((11.29, [95.09, 83.91])),
+        Some((11.56, [94.95, 83.68])),
+        Some((11.43, [94.87, 83.75])),
+        Some((11.34, [94.89, 83.79])),
+        Some((11.42, [94.96, 83.71])),
+        Some((11.75, [95.09, 83.58])),
+        Some((15.4, [94.58, 82.87])),
+        Some((17.91, [94.66, 83.14])),
+        None,
+        Some((25.52, [94.05, 85.02])),
+        Some((25.58, [94.28, 85.35])),
+        None,
+        None,
+        None,
+        Some((16.39, [86.1, 79.79])),
+        Some((14.28, [83.31, 78.07])),
+        Some((13.01, [81.84, 76.92])),
+        Some((11.99, [81.58, 77.69])),
+        Some((12.37, [82.06, 77.45])),
+        Some((12.07, [81.69, 77.7])),
+        Some((12.01, [81.52, 77.67])),
+        Some((11.94, [81.68, 77.83])),
+        Some((11.93, [81.69, 77.8])),
+        Some((12.29, [81.89, 77.6])),
+        Some((12.14, [81.46, 77.72])),
+    ];
+
+    #[test]
+    fn a_curled_finger_pressing_with_its_knuckle_is_a_press() {
+        let l3 = Finger::new(Hand::Left, 3);
+        let presses = |ev: &[KeyEvent]| {
+            ev.iter()
+                .filter(|e| e.kind == EventKind::Press)
+                .map(|e| (e.frame, e.code.clone()))
+                .collect::<Vec<_>>()
+        };
+        let ev = run_track(PressParams::default(), l3, CURLED_C);
+        // Still from frame 140 of the clip (index 33) on: 30 ms later, index 35 (frame 142),
+        // the true press's fourth frame; released when the joint rises 2.5 mm above the
+        // dwell's highest (+11.6), at index 40 (+15.4).
+        assert_eq!(presses(&ev), [(35, "KeyC".to_string())], "{ev:?}");
+        assert_eq!(
+            ev.iter()
+                .filter(|e| e.kind == EventKind::Release)
+                .map(|e| e.frame)
+                .collect::<Vec<_>>(),
+            [40]
+        );
+        let with = |k: Option<KnuckleLanding>| PressParams {
+            landing: Some(Landing {
+                knuckle: k,
+                ..Landing::default()
+            }),
+            ..PressParams::default()
+        };
+        // Without the rule the dwell at +11.5 mm is a hover.
+        assert!(presses(&run_track(with(None), l3, CURLED_C)).is_empty());
+        // The uncurl over `d` comes down 13.6 mm and dwells: refused because it slides 14.8
+        // mm in the plane while it comes down, and because it dwells where the finger
+        // hovered. Each guard alone refuses it; without both it types `c` a second time.
+        let k = KnuckleLanding::default();
+        let no_travel = KnuckleLanding {
+            travel_mm: 40.0,
+            ..k
+        };
+        let no_away = KnuckleLanding { away_mm: 0.0, ..k };
+        let neither = KnuckleLanding {
+            away_mm: 0.0,
+            ..no_travel
+        };
+        for guard in [no_travel, no_away] {
+            assert_eq!(
+                presses(&run_track(with(Some(guard)), l3, CURLED_C)).len(),
+                1
+            );
+        }
+        let ev = run_track(with(Some(neither)), l3, CURLED_C);
+        assert_eq!(presses(&ev).len(), 2, "{ev:?}");
+        assert_eq!(presses(&ev)[1].1, "KeyC");
+    }
+
+    #[test]
+    fn knuckle_landing_parameters_are_validated() {
+        let with = |k: KnuckleLanding| PressParams {
+            landing: Some(Landing {
+                knuckle: Some(k),
+                ..Landing::default()
+            }),
+            ..PressParams::default()
+        };
+        let k = KnuckleLanding::default();
+        assert!(with(k).validate().is_ok());
+        for bad in [
+            KnuckleLanding {
+                stroke_mm: 0.0,
+                ..k
+            },
+            KnuckleLanding {
+                stroke_mm: f64::NAN,
+                ..k
+            },
+            KnuckleLanding {
+                max_stroke_mm: 11.0,
+                ..k
+            },
+            KnuckleLanding {
+                max_height_mm: f64::INFINITY,
+                ..k
+            },
+            KnuckleLanding {
+                travel_mm: -1.0,
+                ..k
+            },
+            KnuckleLanding {
+                away_mm: f64::NAN,
+                ..k
+            },
+        ] {
+            assert!(with(bad).validate().is_err(), "{bad:?}");
+        }
     }
 
     /// What a landing is not: a descent of less than 8 mm, a dwell above +8 mm, a dwell that

@@ -98,8 +98,8 @@ impl PressThresholds {
         matches!(self, Self::Printed { .. })
     }
 
-    /// `base` with these thresholds (the tap window and every other field from `base`, or
-    /// from the printed defaults when `base` is of the other kind).
+    /// `base` with these thresholds (every other field from `base`; the tap window and the
+    /// landings from the defaults of this kind when `base` is of the other kind).
     #[must_use]
     pub fn apply(&self, base: &PressParams) -> PressParams {
         match *self {
@@ -115,6 +115,10 @@ impl PressThresholds {
                 },
                 min_stroke_mm,
                 confirm_ms,
+                landing: match base.keyboard {
+                    KeyboardKind::Mechanical { .. } => base.landing,
+                    KeyboardKind::Printed { .. } => PressParams::default().landing,
+                },
                 ..*base
             },
             Self::Printed {
@@ -124,12 +128,17 @@ impl PressThresholds {
                 min_stroke_mm,
                 confirm_ms,
             } => {
-                let tap_window_ms = match base.keyboard {
-                    KeyboardKind::Printed { tap_window_ms, .. } => tap_window_ms,
-                    KeyboardKind::Mechanical { .. } => match PressParams::printed().keyboard {
-                        KeyboardKind::Printed { tap_window_ms, .. } => tap_window_ms,
-                        KeyboardKind::Mechanical { .. } => 60.0,
-                    },
+                let (tap_window_ms, landing) = match base.keyboard {
+                    KeyboardKind::Printed { tap_window_ms, .. } => (tap_window_ms, base.landing),
+                    KeyboardKind::Mechanical { .. } => {
+                        let printed = PressParams::printed();
+                        match printed.keyboard {
+                            KeyboardKind::Printed { tap_window_ms, .. } => {
+                                (tap_window_ms, printed.landing)
+                            }
+                            KeyboardKind::Mechanical { .. } => (60.0, printed.landing),
+                        }
+                    }
                 };
                 PressParams {
                     keyboard: KeyboardKind::Printed {
@@ -140,6 +149,7 @@ impl PressThresholds {
                     },
                     min_stroke_mm,
                     confirm_ms,
+                    landing,
                     ..*base
                 }
             }
@@ -364,6 +374,17 @@ mod tests {
         // Printed thresholds onto mechanical defaults give a printed detector.
         let q = back.press_params(&PressParams::default()).unwrap();
         assert_eq!(q, PressParams::printed());
+        // And mechanical thresholds onto printed defaults a mechanical one (its landings too:
+        // the knuckle's stroke includes the key travel).
+        let fp = RigFingerprint {
+            fx_px: 700.0,
+            baseline_mm: 60.0,
+        };
+        let m = UserProfile::new("ansi-104", &PressParams::default(), fp);
+        assert_eq!(
+            m.press.apply(&PressParams::printed()),
+            PressParams::default()
+        );
         let (model, thr) = back.verifier_dir(dir.path()).unwrap();
         assert_eq!((model, thr), (dir.path().join("press-model"), 0.3));
     }

@@ -35,6 +35,14 @@ pub struct TipParams {
     pub finger_width_mm: f64,
     /// A tip must stand this far above the contour on both sides (mm, default 5).
     pub prominence_mm: f64,
+    /// A tip that stands `prominence_mm` above the contour on one side needs only this much
+    /// (mm, default 1) on the other, where it meets a touching neighbour's outline. A finger
+    /// that curls to press a key nearer the typist sits lower in the image than the finger
+    /// beside it, and where the two touch the contour dips only by the crease between them:
+    /// without these *shoulder* tips the left middle finger pressing `c` was lost in most
+    /// simulated pangrams (docs/bench/2026-12-13-typing.md). A value ≥ `prominence_mm`
+    /// keeps only free-standing tips.
+    pub shoulder_mm: f64,
     /// Margin around the layout's keys that still counts as keyboard (mm, default 3).
     pub margin_mm: f64,
     /// Heights searched above the key tops (mm): the disparity band.
@@ -73,6 +81,7 @@ impl Default for TipParams {
             chroma_threshold: 40,
             finger_width_mm: 16.0,
             prominence_mm: 5.0,
+            shoulder_mm: 1.0,
             margin_mm: 3.0,
             height_range_mm: [-30.0, 150.0],
             default_radius_mm: 7.5,
@@ -106,6 +115,9 @@ impl TipParams {
         }
         if !(self.prominence_mm > 0.0 && self.prominence_mm < 50.0) {
             return bad("prominence_mm", self.prominence_mm, "0 < value < 50 mm");
+        }
+        if !(self.shoulder_mm > 0.0 && self.shoulder_mm.is_finite()) {
+            return bad("shoulder_mm", self.shoulder_mm, "a finite value > 0 mm");
         }
         if !(self.margin_mm >= 0.0 && self.margin_mm < 100.0) {
             return bad("margin_mm", self.margin_mm, "0 ≤ value < 100 mm");
@@ -185,6 +197,8 @@ pub struct TipDetector {
     smooth: bool,
     span: Vec<(usize, usize)>,
     ytop: Vec<f64>,
+    /// The contour columns [`contour_minima`] found this frame.
+    minima: Vec<usize>,
     tips: Vec<Tip>,
     px_per_mm: f64,
 }
@@ -290,6 +304,70 @@ fn skin_score(img: &Image<Rgb8>, out: &mut Image<u8>, threshold: i32) {
     }
 }
 
+/// The fingertip columns of the hands' upper contour `ytop` (sub-pixel rows per column, NaN
+/// where there is no skin; `span` the footprint's rows per column), appended to `out` (cleared
+/// first).
+///
+/// A tip is a local minimum of `ytop` within `w` columns each side that stands `prom` pixels
+/// above the contour on both sides: walking away from it, the contour must drop that far (or
+/// end) before it comes back above the tip. Where two fingers touch, the lower one's top meets
+/// the taller one's side with no background between them, and the contour drops only by the
+/// crease between the two outlines; such a *shoulder* tip is kept when that drop is at least
+/// `shoulder` pixels and the other side drops the full `prom` (`shoulder ≥ prom` keeps
+/// only free-standing tips). A contour that starts at the footprint's far edge is something
+/// entering from beyond the keyboard (an arm, the desk), not a fingertip.
+fn contour_minima(
+    ytop: &[f64],
+    span: &[(usize, usize)],
+    w: usize,
+    prom: f64,
+    shoulder: f64,
+    out: &mut Vec<usize>,
+) {
+    out.clear();
+    let n = ytop.len();
+    // How far the contour drops (rises in y) walking along `range` before it comes back above
+    // `y`; infinite where it ends.
+    let side = |y: f64, range: &mut dyn Iterator<Item = usize>| {
+        let mut rise: f64 = 0.0;
+        for j in range {
+            let v = ytop[j];
+            if !v.is_finite() {
+                return f64::INFINITY;
+            }
+            if v < y {
+                break;
+            }
+            rise = rise.max(v - y);
+        }
+        rise
+    };
+    let mut i = 0;
+    while i < n {
+        let y = ytop[i];
+        if !y.is_finite() {
+            i += 1;
+            continue;
+        }
+        let lo = i.saturating_sub(w);
+        let hi = (i + w).min(n - 1);
+        let is_min = (lo..i).all(|j| !(ytop[j] <= y)) && (i + 1..=hi).all(|j| !(ytop[j] < y));
+        if !is_min {
+            i += 1;
+            continue;
+        }
+        let reach = 4 * w;
+        let left = side(y, &mut (i.saturating_sub(reach)..i).rev());
+        let right = side(y, &mut (i + 1..(i + reach).min(n)));
+        let (low, high) = (left.min(right), left.max(right));
+        let at_edge = y < span[i].0 as f64 + 1.5;
+        if !at_edge && high >= prom && low >= prom.min(shoulder) {
+            out.push(i);
+        }
+        i += w;
+    }
+}
+
 impl TipDetector {
     /// A detector for `layout` seen at `pose`, working on the rectified region `roi`.
     ///
@@ -309,6 +387,7 @@ impl TipDetector {
             smooth: false,
             span: Vec::new(),
             ytop: Vec::new(),
+            minima: Vec::new(),
             tips: Vec::new(),
             px_per_mm: 1.0,
         })
@@ -439,54 +518,22 @@ impl TipDetector {
         self.footprint(geometry, pose, layout, roi);
         self.contour();
         self.tips.clear();
-        let n = self.ytop.len();
         let w = ((p.finger_width_mm * 0.4 * self.px_per_mm).round() as usize).max(2);
-        let prom = p.prominence_mm * self.px_per_mm;
-        let mut i = 0;
-        while i < n {
-            let y = self.ytop[i];
-            if !y.is_finite() {
-                i += 1;
-                continue;
-            }
-            let lo = i.saturating_sub(w);
-            let hi = (i + w).min(n - 1);
-            let is_min =
-                (lo..i).all(|j| !(self.ytop[j] <= y)) && (i + 1..=hi).all(|j| !(self.ytop[j] < y));
-            if !is_min {
-                i += 1;
-                continue;
-            }
-            // Prominence on each side: the contour must drop by `prom` (or end) before it
-            // comes back above this tip.
-            let side = |range: &mut dyn Iterator<Item = usize>| {
-                let mut rise: f64 = 0.0;
-                for j in range {
-                    let v = self.ytop[j];
-                    if !v.is_finite() {
-                        return f64::INFINITY;
-                    }
-                    if v < y {
-                        break;
-                    }
-                    rise = rise.max(v - y);
-                }
-                rise
-            };
-            let span = 4 * w;
-            let left_rise = side(&mut (i.saturating_sub(span)..i).rev());
-            let right_rise = side(&mut (i + 1..(i + span).min(n)));
-            // A contour that starts at the footprint's far edge is something entering from
-            // beyond the keyboard (an arm, the desk), not a fingertip.
-            let at_edge = y < self.span[i].0 as f64 + 1.5;
-            if !at_edge
-                && left_rise.min(right_rise) >= prom
-                && let Some(t) = self.tip_at(i, roi, geometry, pose)
-            {
+        let mut minima = std::mem::take(&mut self.minima);
+        contour_minima(
+            &self.ytop,
+            &self.span,
+            w,
+            p.prominence_mm * self.px_per_mm,
+            p.shoulder_mm * self.px_per_mm,
+            &mut minima,
+        );
+        for &i in &minima {
+            if let Some(t) = self.tip_at(i, roi, geometry, pose) {
                 self.tips.push(t);
             }
-            i += w;
         }
+        self.minima = minima;
         &self.tips
     }
 
@@ -637,6 +684,69 @@ mod tests {
             let v = (128.0 + sigma * n).round().clamp(0.0, 255.0) as u8;
             [v, v, v]
         })
+    }
+
+    /// The upper contour of fingers seen from above, one pixel per mm: each finger a round
+    /// cap `(centre column, top row, radius)` over a palm whose edge lies at row 60.
+    fn fingers_contour(fingers: &[(f64, f64, f64)]) -> Vec<f64> {
+        (0..90)
+            .map(|x| {
+                let x = f64::from(x);
+                fingers
+                    .iter()
+                    .filter(|&&(c, _, r)| (x - c).abs() <= r)
+                    .map(|&(c, top, r)| top + r - (r * r - (x - c) * (x - c)).sqrt())
+                    .fold(60.0, f64::min)
+            })
+            .collect()
+    }
+
+    fn minima(ytop: &[f64], shoulder: f64) -> Vec<usize> {
+        let span = vec![(0, 80); ytop.len()];
+        let mut out = vec![99];
+        // The detector's scale at one pixel per mm: w = 0.4 finger widths, 5 mm prominence.
+        contour_minima(ytop, &span, 6, 5.0, shoulder, &mut out);
+        out
+    }
+
+    #[test]
+    fn a_finger_curled_beside_a_touching_neighbour_is_a_shoulder_tip() {
+        // Two free-standing fingers (the palm's edge between them): both tips, shoulders or not.
+        let apart = fingers_contour(&[(20.0, 10.0, 8.0), (45.0, 18.0, 8.0)]);
+        assert_eq!(minima(&apart, 1.0), [20, 45]);
+        assert_eq!(minima(&apart, 5.0), [20, 45]);
+        // Touching (centres 15 mm apart, radius 8): the curled finger's cap meets the taller
+        // one's at row 18, and walking from its top (row 18, column 45) toward the taller
+        // finger the contour dips only to row 18 + 8 − √(8² − 6²) = 20.7 before climbing the
+        // taller cap: a 2.7 mm crease.
+        let touching = fingers_contour(&[(30.0, 10.0, 8.0), (45.0, 18.0, 8.0)]);
+        assert_eq!(minima(&touching, 1.0), [30, 45]);
+        assert_eq!(minima(&touching, 2.5), [30, 45]);
+        assert_eq!(
+            minima(&touching, 3.0),
+            [30],
+            "a crease of 2.7 mm is below 3"
+        );
+        assert_eq!(
+            minima(&touching, 5.0),
+            [30],
+            "no shoulders: free-standing tips only"
+        );
+        // Overlapping further (centres 12 mm apart) the crease is 0.6 mm, a bump on the taller
+        // finger's side rather than a finger of its own.
+        let merged = fingers_contour(&[(30.0, 10.0, 8.0), (42.0, 18.0, 8.0)]);
+        assert_eq!(minima(&merged, 1.0), [30]);
+    }
+
+    #[test]
+    fn shoulder_must_be_positive() {
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            let p = TipParams {
+                shoulder_mm: bad,
+                ..TipParams::default()
+            };
+            assert!(p.validate().is_err(), "{bad}");
+        }
     }
 
     #[test]
