@@ -551,6 +551,9 @@ struct FingerState {
     thumb_armed: bool,
 }
 
+/// Less than any frame interval (ms): a window that ends this far after a sample leaves it out.
+const SAME_SAMPLE_MS: f64 = 1.0;
+
 /// Samples a finger must sit still for its rest level to be taken (0.33 s at 60 fps).
 const REST_SAMPLES: usize = 20;
 /// Largest spread of those samples (mm).
@@ -982,9 +985,14 @@ impl PressDetector {
         } else {
             st.below_ms = 0.0;
         }
-        let confirmed = fires
-            && st.below_ms >= p.confirm_ms
-            && st.stroke(p.stroke_window_ms) >= p.min_stroke_mm;
+        // One stroke, one press: once this finger has let a key up, its stroke counts only
+        // what it did since (the middle samples of the 3-sample medians after the release), so
+        // a one-frame spike above the release level between two low readings is no new stroke.
+        let stroke_window = st.released.map_or(p.stroke_window_ms, |(_, t)| {
+            p.stroke_window_ms.min(t_ms - t - SAME_SAMPLE_MS)
+        });
+        let confirmed =
+            fires && st.below_ms >= p.confirm_ms && st.stroke(stroke_window) >= p.min_stroke_mm;
         // A thumb on keys with travel: the median of three below the key tops (and below
         // its rest when that is lower), after coming down from a held hover.
         let thumb = p.thumb.filter(|t| {
@@ -1225,6 +1233,37 @@ mod tests {
         hovered.extend(&heights[11..]);
         let ev = thumb_on_space(PressParams::default(), &hovered);
         assert_eq!(ev.first().map(|e| e.kind), Some(EventKind::Press), "{ev:?}");
+    }
+
+    /// A thumb's tip read at its flank for one frame in the middle of a Space press (the
+    /// simulated `dim-light-s32`, the left thumb's name on the right thumb's tip, frames
+    /// 63–80): the spike to +2.6 mm lets the key up, and the readings back at −4 mm are the
+    /// same press, not a second one (before the stroke counted only what came after a
+    /// release, it typed two spaces).
+    #[test]
+    fn a_one_frame_release_spike_is_not_a_second_press() {
+        let h = [
+            9.76, 9.19, 9.24, 8.44, 8.98, 9.09, 10.30, 10.10, 6.16, -1.22, -4.80, -5.77, 2.62,
+            -4.00, -3.76, -3.79, -4.04, -1.52, 3.0, 8.0, 10.0,
+        ];
+        let ev = thumb_on_space(PressParams::default(), &h);
+        let kinds: Vec<_> = ev.iter().map(|e| (e.kind, e.frame)).collect();
+        // Two samples below −1 mm (frames 72, 73): pressed at index 10; the spike releases at
+        // index 12; nothing after.
+        assert_eq!(
+            kinds,
+            [(EventKind::Press, 10), (EventKind::Release, 12)],
+            "{ev:?}"
+        );
+        // A real second press by the same finger comes after a stroke of its own.
+        let mut twice = h[..13].to_vec();
+        twice.extend([6.0, 9.0, 10.0, 6.0, -1.5, -4.0, -4.0, 3.0, 9.0]);
+        let ev = thumb_on_space(PressParams::default(), &twice);
+        assert_eq!(
+            ev.iter().filter(|e| e.kind == EventKind::Press).count(),
+            2,
+            "{ev:?}"
+        );
     }
 
     #[test]
