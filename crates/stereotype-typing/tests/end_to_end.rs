@@ -2,9 +2,11 @@
 //! compares with the truth.
 //!
 //! Tolerances. `quickstart` (seed 1), 3 s: eleven presses (Shift+T, h, e, Space, q, u, i, c,
-//! k, Space). The recogniser measured (2026-12-13, this code) F1 0.952 on it, missing the `c`
-//! whose fingertip is hidden behind its own knuckle in both views; the assertions allow two
-//! errors (F1 ≥ 0.9) and two wrong characters (CER ≤ 0.2 of ten). Registration is checked
+//! k, Space). The recogniser measured F1 0.952 on it until 2026-12-24, missing the `c` whose
+//! fingertip is hidden under its own middle joint in both views; since the shoulder tips and
+//! the knuckle landings it finds all eleven (F1 1.0, CER 0). The assertions want every press
+//! found (recall 1) and allow one false press (F1 ≥ 0.95: eleven of twelve give 0.957) and one
+//! wrong character (CER ≤ 0.1 of ten). Registration is checked
 //! against the true keyboard pose: the layout's corners within 4 mm (a fifth of a key, so
 //! every key lookup lands in the right key).
 
@@ -95,8 +97,14 @@ fn recognise(dir: &std::path::Path, params: RecognizerParams) -> (Run, Vec<KeyEv
 fn quickstart_clip_is_typed() {
     let r = run_clip("quickstart", 3.0);
     let s = &r.score;
-    assert!(s.f1 >= 0.9, "{s:?} typed {:?} truth {:?}", r.text, r.truth);
-    assert!(s.cer <= 0.2, "{s:?} typed {:?} truth {:?}", r.text, r.truth);
+    assert!(
+        s.recall >= 1.0,
+        "{s:?} typed {:?} truth {:?}",
+        r.text,
+        r.truth
+    );
+    assert!(s.f1 >= 0.95, "{s:?} typed {:?} truth {:?}", r.text, r.truth);
+    assert!(s.cer <= 0.1, "{s:?} typed {:?} truth {:?}", r.text, r.truth);
     assert!(
         r.corner_error_mm < 4.0,
         "corner error {} mm",
