@@ -25,7 +25,9 @@
 //!
 //! A finger can also press without ever reading below the key tops: when it presses steeply,
 //! the silhouette's top is a knuckle that stays a few millimetres up. [`Landing`] catches
-//! those by the shape of the stroke — a long descent that ends in a dwell, low and still.
+//! those by the shape of the stroke — a long descent that ends in a dwell, low and still —
+//! and [`KnuckleLanding`] the finger curled under its middle joint, whose dwell reads as high
+//! as a hover after a longer descent in place.
 //! A thumb, seen from its side, reads its pad and its flank by turns; [`ThumbPress`] judges
 //! it on the median of three heights. And a key that is down cannot go down again under
 //! another finger's name.
@@ -186,8 +188,9 @@ pub struct Landing {
 /// top slides along the finger while it comes down moves in the keyboard plane: the descent
 /// must stay within `travel_mm` of the dwell.
 ///
-/// Measured on 40 simulated clips (docs/bench/2026-12-13-typing.md): the left middle finger's
-/// `c`, missed in most pangrams, is found in 9 of 19 clips.
+/// Measured on 40 simulated clips (docs/bench/2026-12-13-typing.md), with the shoulder tips
+/// that keep such a finger tracked ([`crate::tips::TipParams::shoulder_mm`]): of the 25 `c`
+/// presses (the left middle finger, bottom row) 12 are found, against 1 before.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct KnuckleLanding {
     /// Descent within [`PressParams::stroke_window_ms`] (mm; default 12: a hover of 12 mm plus
