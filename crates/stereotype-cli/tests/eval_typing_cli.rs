@@ -144,8 +144,8 @@ fn learned_hands_without_models_fall_back_to_depth_with_a_warning() {
 }
 
 /// `--trace DIR`: one row per frame and finger, the truth's columns copied exactly from
-/// truth.json, the recogniser's height wherever it saw the finger; a second run does not
-/// overwrite the trace.
+/// truth.json, the recogniser's height wherever it saw the finger and the measured height
+/// beside it; a second run does not overwrite the trace.
 #[test]
 fn trace_writes_ours_beside_the_truth_and_keeps_an_existing_file() {
     let d = tempfile::tempdir().unwrap();
@@ -161,11 +161,12 @@ fn trace_writes_ours_beside_the_truth_and_keeps_an_existing_file() {
     let frames = truth["frames"].as_array().unwrap();
     let lines: Vec<&str> = text.lines().collect();
     assert!(lines[0].starts_with("frame,t_ms,finger,height_mm,"));
+    assert!(lines[0].ends_with(",events,measured_height_mm"));
     assert_eq!(lines.len(), 1 + 10 * frames.len());
     let mut seen = 0;
     for (row, line) in lines[1..].iter().enumerate() {
         let c: Vec<&str> = line.split(',').collect();
-        assert_eq!(c.len(), 12, "{line}");
+        assert_eq!(c.len(), 13, "{line}");
         let tip = &frames[row / 10]["fingertips"][row % 10];
         assert_eq!(c[0], (row / 10).to_string());
         assert_eq!(c[2], tip["finger"].as_str().unwrap());
@@ -176,7 +177,17 @@ fn trace_writes_ours_beside_the_truth_and_keeps_an_existing_file() {
         );
         assert_eq!(c[7], tip["visible_left"].to_string());
         assert_eq!(c[10], tip["key"].as_str().unwrap_or(""));
-        seen += usize::from(c[3].parse::<f64>().is_ok());
+        // The first 0.1 s holds no press, so no finger has learned its floor and the height
+        // reference reads every measured height `AdaptParams::default_offset_mm` (4 mm) lower;
+        // both columns are rounded to 0.01.
+        match (c[3].parse::<f64>(), c[12].parse::<f64>()) {
+            (Ok(h), Ok(m)) => {
+                assert!((m - h - 4.0).abs() <= 0.011, "{line}");
+                seen += 1;
+            }
+            (Err(_), Err(_)) => assert!(c[3].is_empty() && c[12].is_empty(), "{line}"),
+            _ => panic!("height and measured height seen apart: {line}"),
+        }
     }
     assert!(seen > 0, "the recogniser saw no finger in any frame");
     let o = run(&["eval", "typing", "rec", "--trace", "tr"]);

@@ -70,6 +70,10 @@ pub struct FrameReport {
     pub landmark_tips: Vec<LandmarkTip>,
     /// Per finger (`Finger::ALL` order) the sample given to the press detector.
     pub samples: Vec<TipSample>,
+    /// Per finger (`Finger::ALL` order) the pad height the pair measured, before the finger's
+    /// height reference (`adapt`) turned it into the sample's (mm; NaN where not seen): how
+    /// far above the key tops the top of the silhouette really is.
+    pub measured_mm: [f64; 10],
 }
 
 /// Per finger the tip a frame gives it, then the frame's depth tips and landmark tips.
@@ -442,9 +446,11 @@ impl Recognizer {
         let roi = self.rectifier.roi();
         let (chosen, tips, landmark_tips) = self.fingertips(frame, pose)?;
         let mut samples = Vec::with_capacity(10);
+        let mut measured_mm = [f64::NAN; 10];
         for (i, (f, c)) in Finger::ALL.iter().zip(chosen).enumerate() {
             match c {
                 Some(t) => {
+                    measured_mm[i] = t.height_mm;
                     let h = match self.heights.as_mut() {
                         Some(r) => r.update(i, frame.t_ms(), t.height_mm),
                         None => t.height_mm,
@@ -486,6 +492,7 @@ impl Recognizer {
             tips,
             landmark_tips,
             samples,
+            measured_mm,
         };
         Ok(())
     }

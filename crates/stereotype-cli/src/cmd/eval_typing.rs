@@ -51,8 +51,10 @@ pub struct Args {
     profile: Option<PathBuf>,
     /// Write DIR/NAME.trace.csv (NAME: the recording folder's name): per frame and finger the
     /// height and position the press detector saw next to the truth's (height, visibility in
-    /// each view, contact, key) and the events of that finger, to see why a press was missed
-    /// or typed. Existing trace files are not overwritten.
+    /// each view, contact, key), the events of that finger, and the height the pair measured
+    /// before the finger's height reference (`measured_height_mm`: where the top of the
+    /// silhouette really is), to see why a press was missed or typed. Existing trace files are
+    /// not overwritten.
     #[arg(long, value_name = "DIR", conflicts_with = "events")]
     trace: Option<PathBuf>,
 }
@@ -94,7 +96,7 @@ impl Trace {
         writeln!(
             out,
             "frame,t_ms,finger,height_mm,u_mm,v_mm,true_height_mm,true_visible_left,\
-             true_visible_right,true_contact,true_key,events"
+             true_visible_right,true_contact,true_key,events,measured_height_mm"
         )?;
         Ok(Self {
             out,
@@ -118,7 +120,8 @@ impl Trace {
             .get(frame.index)
             .filter(is_this)
             .or_else(|| self.truth_frames.iter().find(is_this));
-        for s in &rec.report().samples {
+        let report = rec.report();
+        for (s, &measured) in report.samples.iter().zip(&report.measured_mm) {
             let name = s.finger.to_string();
             let t = truth
                 .and_then(|f| f["fingertips"].as_array())
@@ -148,7 +151,7 @@ impl Trace {
             };
             writeln!(
                 self.out,
-                "{},{:.1},{name},{h},{u},{v},{},{},{},{},{},{}",
+                "{},{:.1},{name},{h},{u},{v},{},{},{},{},{},{},{}",
                 frame.index,
                 frame.t_ms(),
                 field("height_mm"),
@@ -157,6 +160,7 @@ impl Trace {
                 field("contact"),
                 field("key"),
                 ev.join(";"),
+                num(measured),
             )?;
         }
         Ok(())
