@@ -182,11 +182,12 @@ pub struct Landing {
 ///
 /// Two things look alike and are refused. A finger that uncurls back over its home key (the
 /// silhouette's top goes from the joint to the pad, 12–15 mm lower, without the finger going
-/// down) dwells where it hovered before: when the finger's last still level (its rest) is a
-/// hover, above [`Landing::max_height_mm`], the dwell must lie `away_mm` from where that was;
-/// when its rest is low, the dwell must go below it, as every landing must. And a reach whose
-/// top slides along the finger while it comes down moves in the keyboard plane: the descent
-/// must stay within `travel_mm` of the dwell.
+/// down) dwells where it sat still before: the dwell must lie `away_mm` from where the finger
+/// last sat still (where its rest level was taken). And a reach whose top slides along the
+/// finger while it comes down moves in the keyboard plane: the descent must stay within
+/// `travel_mm` of the dwell. As every landing, it must go below the finger's rest level when
+/// that rest is low (at most [`Landing::max_height_mm`]); a rest above that is a hover, which a
+/// knuckle's dwell may match.
 ///
 /// Measured on 40 simulated clips (docs/bench/2026-12-13-typing.md), with the shoulder tips
 /// that keep such a finger tracked ([`crate::tips::TipParams::shoulder_mm`]): of the 25 `c`
