@@ -191,11 +191,15 @@ pub struct Landing {
 ///
 /// Measured on 40 simulated clips (docs/bench/2026-12-13-typing.md), with the shoulder tips
 /// that keep such a finger tracked ([`crate::tips::TipParams::shoulder_mm`]): of the 25 `c`
-/// presses (the left middle finger, bottom row) 12 are found, against 1 before.
+/// presses (the left middle finger, bottom row) 14 are found, against 1 before.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct KnuckleLanding {
     /// Descent within [`PressParams::stroke_window_ms`] (mm; default 12: a hover of 12 mm plus
-    /// the 4-mm travel, less the jitter; 8 on a printed keyboard, which has no travel).
+    /// the 4-mm travel, less the jitter). 7 on a printed keyboard ([`PressParams::printed`]),
+    /// which has no travel and where the joint comes down by less than the pad as the finger
+    /// curls (printed-keyboard-s65: from +24.4 mm over the hover to +16.2 on the paper, 8.2
+    /// mm for the pad's 12); measured on nine simulated printed clips, 8 → 7 types two more
+    /// `c` and no false press, 5 and 6 the same as 7 (docs/bench/2026-12-13-typing.md).
     pub stroke_mm: f64,
     /// Largest descent (mm; default 25): a joint over a hovering finger reads 25–28 mm, and a
     /// longer "descent" is a misread height (another surface matched) coming back.
@@ -304,10 +308,11 @@ impl PressParams {
                 min_tap_speed_mm_s: 40.0,
                 tap_window_ms: 60.0,
             },
-            // Paper has no travel: the joint comes down by the hover's height alone.
+            // Paper has no travel: the joint comes down by less than the hover's height (see
+            // `KnuckleLanding::stroke_mm`).
             landing: Some(Landing {
                 knuckle: Some(KnuckleLanding {
-                    stroke_mm: 8.0,
+                    stroke_mm: 7.0,
                     ..KnuckleLanding::default()
                 }),
                 ..Landing::default()
