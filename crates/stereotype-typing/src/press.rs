@@ -560,6 +560,11 @@ struct FingerState {
     thumb_armed: bool,
 }
 
+/// The median of three values.
+fn median3(a: f64, b: f64, c: f64) -> f64 {
+    a.max(b).min(a.min(b).max(c))
+}
+
 /// Less than any frame interval (ms): a window that ends this far after a sample leaves it out.
 const SAME_SAMPLE_MS: f64 = 1.0;
 
@@ -652,7 +657,7 @@ impl FingerState {
     /// The median of the last three heights (of fewer when there are fewer; NaN without any).
     fn median3(&self) -> f64 {
         match self.history[..self.len] {
-            [.., (_, a), (_, b), (_, c)] => a.max(b).min(a.min(b).max(c)),
+            [.., (_, a), (_, b), (_, c)] => median3(a, b, c),
             [(_, a), (_, b)] => 0.5 * (a + b),
             [(_, a)] => a,
             [] => f64::NAN,
@@ -682,7 +687,9 @@ impl FingerState {
                 .peak_travel(window_ms)
                 .is_some_and(|(_, d)| d <= k.travel_mm)
     }
-    /// The highest 3-sample median within `window_ms` and how far the finger has moved since.
+    /// The highest 3-sample median whose middle sample lies within `window_ms` of the newest,
+    /// and how far the finger has moved in the plane since that middle sample (`None` with
+    /// fewer than three samples in the window).
     fn peak_travel(&self, window_ms: f64) -> Option<(f64, f64)> {
         let hist = &self.history[..self.len];
         let &(t1, _) = hist.last()?;
@@ -691,39 +698,28 @@ impl FingerState {
             .enumerate()
             .filter(|(_, w)| t1 - w[1].0 <= window_ms)
             .map(|(k, w)| {
-                let (a, b, c) = (w[0].1, w[1].1, w[2].1);
                 let q = self.pos_hist[k + 1];
                 (
-                    a.max(b).min(a.min(b).max(c)),
+                    median3(w[0].1, w[1].1, w[2].1),
                     (q[0] - q1[0]).hypot(q[1] - q1[1]),
                 )
             })
             .max_by(|a, b| a.0.total_cmp(&b.0))
     }
     /// The highest 3-sample median within `window_ms` of the newest sample (see
-    /// [`FingerState::stroke`]).
+    /// [`FingerState::stroke`]); with fewer than three samples, the highest one.
     fn peak(&self, window_ms: f64) -> f64 {
+        if let Some((peak, _)) = self.peak_travel(window_ms) {
+            return peak;
+        }
         let hist = &self.history[..self.len];
         let Some(&(t1, _)) = hist.last() else {
             return f64::NEG_INFINITY;
         };
-        let peak = hist
-            .windows(3)
-            .filter(|w| t1 - w[1].0 <= window_ms)
-            .map(|w| {
-                let (a, b, c) = (w[0].1, w[1].1, w[2].1);
-                a.max(b).min(a.min(b).max(c))
-            })
-            .fold(f64::NEG_INFINITY, f64::max);
-        if peak.is_finite() {
-            peak
-        } else {
-            // Fewer than three samples: the highest one.
-            hist.iter()
-                .filter(|(t, _)| t1 - t <= window_ms)
-                .map(|s| s.1)
-                .fold(f64::NEG_INFINITY, f64::max)
-        }
+        hist.iter()
+            .filter(|(t, _)| t1 - t <= window_ms)
+            .map(|s| s.1)
+            .fold(f64::NEG_INFINITY, f64::max)
     }
     /// The highest 5-sample median whose middle sample lies within `window_ms` of the newest
     /// (−∞ with fewer than five samples): a level the finger held for three samples in five,
