@@ -23,16 +23,21 @@ use crate::landmarks::{FusedTip, HandSource, LandmarkParams, LandmarkTip, Landma
 use crate::press::{PressDetector, PressParams, PressVerifier, TipSample, VerifierView};
 use crate::profile::PressThresholds;
 use crate::rectify::StereoRectifier;
-use crate::register::{KeyboardPose, Registration, RegistrationParams, register_keyboard};
+use crate::register::{
+    DriftParams, KeyboardDrift, KeyboardPose, Registration, RegistrationParams, register_keyboard,
+};
 use crate::source::StereoFrame;
 use crate::tips::{Tip, TipDetector, TipParams};
 use crate::track::{FingerTracker, TrackParams};
 
 /// Parameters of every stage.
-#[derive(Clone, Debug, PartialEq, Default)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct RecognizerParams {
     /// Keyboard registration.
     pub registration: RegistrationParams,
+    /// Following a keyboard that slides on the desk after registration; `None` keeps the
+    /// first frame's placement (default on).
+    pub drift: Option<DriftParams>,
     /// Fingertip detection.
     pub tips: TipParams,
     /// Finger identities.
@@ -59,6 +64,25 @@ pub struct RecognizerParams {
     pub landmarks: LandmarkParams,
 }
 
+impl Default for RecognizerParams {
+    fn default() -> Self {
+        Self {
+            registration: RegistrationParams::default(),
+            drift: Some(DriftParams::default()),
+            tips: TipParams::default(),
+            track: TrackParams::default(),
+            adapt: AdaptParams::default(),
+            travel_mm: 0.0,
+            press: None,
+            thresholds: None,
+            roi_height_mm: 0.0,
+            verifier_threshold: 0.0,
+            hands: HandSource::default(),
+            landmarks: LandmarkParams::default(),
+        }
+    }
+}
+
 /// What the recogniser saw in the last frame (for overlays and diagnostics).
 #[derive(Clone, Debug, Default)]
 pub struct FrameReport {
@@ -74,6 +98,8 @@ pub struct FrameReport {
     /// height reference (`adapt`) turned it into the sample's (mm; NaN where not seen): how
     /// far above the key tops the top of the silhouette really is.
     pub measured_mm: [f64; 10],
+    /// The keyboard was found moved in this frame and the pose follows it from here on.
+    pub keyboard_moved: bool,
 }
 
 /// Per finger the tip a frame gives it, then the frame's depth tips and landmark tips.
@@ -85,6 +111,7 @@ pub struct Recognizer {
     layout: Layout,
     rectifier: StereoRectifier,
     registration: Option<Registration>,
+    drift: Option<KeyboardDrift>,
     tips: TipDetector,
     tracker: FingerTracker,
     press: Option<PressDetector>,
@@ -127,11 +154,15 @@ impl Recognizer {
         if params.hands.needs_models() {
             params.landmarks.validate()?;
         }
+        if let Some(d) = &params.drift {
+            d.validate()?;
+        }
         Ok(Self {
             params,
             layout,
             rectifier,
             registration: None,
+            drift: None,
             tips,
             tracker,
             press: None,
@@ -222,10 +253,17 @@ impl Recognizer {
         &self.rectifier
     }
 
-    /// The keyboard registration, once the first frame is processed.
+    /// The keyboard registration, once the first frame is processed (its pose is where the
+    /// keyboard is now, when it has moved since).
     #[must_use]
     pub fn registration(&self) -> Option<&Registration> {
         self.registration.as_ref()
+    }
+
+    /// How many times the keyboard was found moved and the pose followed it.
+    #[must_use]
+    pub fn keyboard_moves(&self) -> usize {
+        self.drift.as_ref().map_or(0, KeyboardDrift::moves)
     }
 
     /// The rectified left ROI of the last frame.
@@ -323,6 +361,14 @@ impl Recognizer {
                 &self.layout,
                 &self.params.registration,
             )?;
+            if std::env::var("ST_POSE").is_ok() {
+                let c = reg.pose.cam_from_keyboard;
+                eprintln!(
+                    "POSE {:?} {:?}",
+                    c.rotation.as_slice(),
+                    c.translation.as_slice()
+                );
+            }
             let press = match self.params.press {
                 Some(p) => p,
                 None => {
@@ -353,6 +399,15 @@ impl Recognizer {
                 4.0
             };
             self.heights = Some(HeightReference::new(self.params.adapt, travel)?);
+            self.drift = match self.params.drift {
+                Some(d) => Some(KeyboardDrift::new(
+                    &reg,
+                    &self.layout,
+                    &self.params.registration,
+                    d,
+                )?),
+                None => None,
+            };
             let pose = reg.pose;
             self.registration = Some(reg);
             if let Some(t) = self.landmarks.as_mut() {
@@ -363,9 +418,29 @@ impl Recognizer {
             self.set_roi(&pose);
             return Ok(&self.events);
         }
+        // A keyboard that slid on the desk: the pose follows it from this frame on, and the
+        // region from the next.
+        let mut moved = None;
+        if let (Some(d), Some(reg)) = (self.drift.as_mut(), self.registration.as_mut())
+            && let Some(p) = d.update(
+                &self.left.view(),
+                self.rectifier.roi().y,
+                self.rectifier.geometry(),
+            )
+        {
+            reg.pose = p;
+            moved = Some(p);
+            if let Some(t) = self.landmarks.as_mut() {
+                t.set_pose(&p);
+            }
+        }
         let pose = self.registration.as_ref().map(|r| r.pose);
         if let Some(pose) = pose {
             self.detect(frame, &pose)?;
+        }
+        if let Some(p) = moved {
+            self.report.keyboard_moved = true;
+            self.set_roi(&p);
         }
         Ok(&self.events)
     }
@@ -493,6 +568,7 @@ impl Recognizer {
             landmark_tips,
             samples,
             measured_mm,
+            keyboard_moved: false,
         };
         Ok(())
     }

@@ -596,8 +596,12 @@ fn sample_rgb(img: &ImageView<'_, Rgb8>, x: f64, y: f64, chroma: f64) -> f32 {
     (0.299 * c[0] + 0.587 * c[1] + 0.114 * c[2]) as f32
 }
 
+/// `rgb` holds the rectified left image's rows from `y0` on (a region of interest; 0 for the
+/// whole frame).
+#[allow(clippy::too_many_arguments)]
 fn top_view(
     rgb: &ImageView<'_, Rgb8>,
+    y0: usize,
     geometry: &StereoGeometry,
     frame: &PlaneFrame,
     range: [f64; 4],
@@ -612,7 +616,7 @@ fn top_view(
         let p = frame.point(a0 + i as f64 * scale, b0 + j as f64 * scale);
         let p = Point3::from(p.coords - frame.n * depth);
         match geometry.project(&p) {
-            Some((x, y, _)) => sample_rgb(rgb, x, y, chroma),
+            Some((x, y, _)) => sample_rgb(rgb, x, y - y0 as f64, chroma),
             None => f32::NAN,
         }
     };
@@ -634,6 +638,32 @@ fn top_view(
 fn percentile(v: &mut [f64], q: f64) -> f64 {
     v.sort_by(f64::total_cmp);
     v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+/// The best of the placements around `c` (score, angle, plane `a`, `b`): 9 angles `da` apart
+/// times 7 × 7 positions `dt` apart, `c` itself included (rescored on `view`).
+fn refine(
+    view: &TopView,
+    t: &Template,
+    c: (f64, f64, f64, f64),
+    da: f64,
+    dt: f64,
+) -> (f64, f64, f64, f64) {
+    let mut best = c;
+    best.0 = view.score(t, c.1, c.2, c.3);
+    for k in -4..=4 {
+        for i in -3..=3 {
+            for j in -3..=3 {
+                let th = c.1 + f64::from(k) * da;
+                let (ta, tb) = (c.2 + f64::from(i) * dt, c.3 + f64::from(j) * dt);
+                let s = view.score(t, th, ta, tb);
+                if s > best.0 {
+                    best = (s, th, ta, tb);
+                }
+            }
+        }
+    }
+    best
 }
 
 /// Exhaustive coarse search and two refinements of the layout's placement in the plane.
@@ -664,6 +694,7 @@ fn search_layout(
     let gap_depth = if printed { 0.0 } else { params.gap_depth_mm };
     let fine = top_view(
         rgb,
+        0,
         geometry,
         &frame,
         range,
@@ -713,23 +744,6 @@ fn search_layout(
             reason: "the layout does not fit in the visible part of the key-top plane".into(),
         });
     }
-    let refine = |view: &TopView, t: &Template, c: (f64, f64, f64, f64), da: f64, dt: f64| {
-        let mut best = c;
-        best.0 = view.score(t, c.1, c.2, c.3);
-        for k in -4..=4 {
-            for i in -3..=3 {
-                for j in -3..=3 {
-                    let th = c.1 + f64::from(k) * da;
-                    let (ta, tb) = (c.2 + f64::from(i) * dt, c.3 + f64::from(j) * dt);
-                    let s = view.score(t, th, ta, tb);
-                    if s > best.0 {
-                        best = (s, th, ta, tb);
-                    }
-                }
-            }
-        }
-        best
-    };
     let best = cands
         .par_iter()
         .map(|&c| {
@@ -812,11 +826,332 @@ fn pose_from_corners(
     })
 }
 
+/// Parameters of [`KeyboardDrift`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DriftParams {
+    /// Frames between two checks (default 15: four times a second at 60 fps, so a move is
+    /// followed within half a second with two confirmations; a check that finds nothing
+    /// changed costs about a millisecond).
+    pub interval_frames: usize,
+    /// Largest move found in one search step (mm; default 6, each way along both axes);
+    /// a search that ends at its edge steps again from there, up to `max_steps` times.
+    pub search_mm: f64,
+    /// Search steps per check (default 3: a move of up to 18 mm between two checks).
+    pub max_steps: usize,
+    /// Smallest move acted on (mm; default 1.5: well inside a key's half width of 9.5 mm, and
+    /// above the placement's jitter from frame to frame as hands cover and uncover keys).
+    pub min_move_mm: f64,
+    /// How much better the moved placement must score than the current one on the same
+    /// frame (default 0.05, NCC units). A keyboard moved by a quarter key scores 0.07 less
+    /// where it was (simulated quickstart: 0.33 on the keys, 0.26 at 5 mm, below 0 at 10).
+    pub min_gain: f64,
+    /// How far the current placement's score must have fallen below the score it had when
+    /// it was found (default 0.05): the keyboard is no longer where it was. Without this, a
+    /// keyboard that did not move but whose score has a second, higher peak a few mm away
+    /// once the hands uncover other keys (the simulated numpad: 0.29 where registration put
+    /// it, 0.46 at 7 mm) would be "followed" there.
+    pub min_drop: f64,
+    /// Checks in a row that must find the same move (within `min_move_mm`) before the pose
+    /// changes (default 2: a hand resting on half the keys for one check moves nothing).
+    pub confirmations: usize,
+}
+
+impl Default for DriftParams {
+    fn default() -> Self {
+        Self {
+            interval_frames: 15,
+            search_mm: 6.0,
+            max_steps: 3,
+            min_move_mm: 1.5,
+            min_gain: 0.05,
+            min_drop: 0.05,
+            confirmations: 2,
+        }
+    }
+}
+
+impl DriftParams {
+    /// Checks every field.
+    ///
+    /// # Errors
+    /// [`TypingError::InvalidParam`] naming the field.
+    pub fn validate(&self) -> Result<(), TypingError> {
+        let bad = |name: &'static str, got: String, expected: &'static str| {
+            Err(TypingError::InvalidParam {
+                name,
+                got,
+                expected,
+            })
+        };
+        if self.interval_frames == 0 {
+            return bad("drift interval_frames", "0".into(), "at least 1");
+        }
+        if !(self.search_mm >= 1.0 && self.search_mm <= 30.0) {
+            return bad("drift search_mm", self.search_mm.to_string(), "1–30 mm");
+        }
+        if self.max_steps == 0 {
+            return bad("drift max_steps", "0".into(), "at least 1");
+        }
+        if !(self.min_move_mm > 0.0 && self.min_move_mm < self.search_mm) {
+            return bad(
+                "drift min_move_mm",
+                self.min_move_mm.to_string(),
+                "above 0 and below search_mm",
+            );
+        }
+        if !(self.min_gain >= 0.0 && self.min_gain < 1.0) {
+            return bad("drift min_gain", self.min_gain.to_string(), "in [0, 1)");
+        }
+        if !(self.min_drop >= 0.0 && self.min_drop < 1.0) {
+            return bad("drift min_drop", self.min_drop.to_string(), "in [0, 1)");
+        }
+        if self.confirmations == 0 {
+            return bad("drift confirmations", "0".into(), "at least 1");
+        }
+        Ok(())
+    }
+}
+
+/// Follows a registered keyboard that slides on the desk: every
+/// [`DriftParams::interval_frames`] frames the layout's placement in the key-top plane is
+/// searched again around where it was, on that frame's rectified view, and the pose follows
+/// when a clearly better placement is found at the same place in
+/// [`DriftParams::confirmations`] checks in a row.
+///
+/// The search is the last two stages of [`register_keyboard`]'s (2 mm, then 1 mm and 0.25 mm
+/// around the best), so a check costs a few milliseconds and a move some tens. The plane
+/// itself is kept: a keyboard pushed along the desk stays on it, and a camera that moves
+/// needs a new registration.
+pub struct KeyboardDrift {
+    params: DriftParams,
+    frame: PlaneFrame,
+    centre: (f64, f64),
+    /// The layout's outline corners relative to its centre.
+    corners: [(f64, f64); 4],
+    half_extent: f64,
+    templates: [Template; 2],
+    gap_depth: f64,
+    chroma: f64,
+    printed: bool,
+    /// Current placement: (score when found, angle, plane a, plane b).
+    placement: (f64, f64, f64, f64),
+    pending: Option<((f64, f64, f64, f64), usize)>,
+    since: usize,
+    moves: usize,
+}
+
+impl KeyboardDrift {
+    /// A tracker for the keyboard `reg` found, typed on `layout`.
+    ///
+    /// # Errors
+    /// Invalid parameters.
+    pub fn new(
+        reg: &Registration,
+        layout: &Layout,
+        registration: &RegistrationParams,
+        params: DriftParams,
+    ) -> Result<Self, TypingError> {
+        params.validate()?;
+        let frame = PlaneFrame::new(&reg.keys);
+        let b = layout.bounds();
+        let centre = (b.u + b.w / 2.0, b.v + b.h / 2.0);
+        let pose = &reg.pose;
+        let c = pose.to_camera(centre.0, centre.1, 0.0);
+        let (a, bb) = frame.coords(&c);
+        let x = pose.to_camera(centre.0 + 1.0, centre.1, 0.0);
+        let (xa, xb) = frame.coords(&x);
+        let theta = (xb - bb).atan2(xa - a);
+        let printed = pose.printed;
+        Ok(Self {
+            params,
+            frame,
+            centre,
+            corners: [
+                (-b.w / 2.0, -b.h / 2.0),
+                (b.w / 2.0, -b.h / 2.0),
+                (b.w / 2.0, b.h / 2.0),
+                (-b.w / 2.0, b.h / 2.0),
+            ],
+            half_extent: 0.5 * b.w.hypot(b.h),
+            templates: [
+                Template::new(layout, 2.0, printed),
+                Template::new(layout, 1.0, printed),
+            ],
+            gap_depth: if printed {
+                0.0
+            } else {
+                registration.gap_depth_mm
+            },
+            chroma: registration.chroma_threshold,
+            printed,
+            placement: (reg.pose.score, theta, a, bb),
+            pending: None,
+            since: 0,
+            moves: 0,
+        })
+    }
+
+    /// How many times the pose has moved.
+    #[must_use]
+    pub fn moves(&self) -> usize {
+        self.moves
+    }
+
+    /// The pose of the current placement.
+    #[must_use]
+    pub fn pose(&self) -> KeyboardPose {
+        let (score, theta, a, b) = self.placement;
+        KeyboardPose {
+            cam_from_keyboard: self.frame.pose(self.centre, theta, a, b),
+            printed: self.printed,
+            score,
+        }
+    }
+
+    /// Counts a frame and, when a check is due, searches `left` (the rectified left view's
+    /// rows from `y0` on) for the keyboard. Returns the new pose when the keyboard moved.
+    pub fn update(
+        &mut self,
+        left: &ImageView<'_, Rgb8>,
+        y0: usize,
+        geometry: &StereoGeometry,
+    ) -> Option<KeyboardPose> {
+        self.since += 1;
+        if self.since < self.params.interval_frames {
+            return None;
+        }
+        self.since = 0;
+        let p = self.params;
+        let (_, theta, a, b) = self.placement;
+        // The layout's outline where it is, and as far around as the search can move it.
+        let margin = p.search_mm * p.max_steps as f64 + 8.0;
+        let (sn, cs) = theta.sin_cos();
+        let mut range = [f64::MAX, f64::MIN, f64::MAX, f64::MIN];
+        for (du, dv) in self.corners {
+            let (ca, cb) = (a + cs * du - sn * dv, b + sn * du + cs * dv);
+            range = [
+                range[0].min(ca - margin),
+                range[1].max(ca + margin),
+                range[2].min(cb - margin),
+                range[3].max(cb + margin),
+            ];
+        }
+        let fine = top_view(
+            left,
+            y0,
+            geometry,
+            &self.frame,
+            range,
+            1.0,
+            self.gap_depth,
+            self.chroma,
+        );
+        let here = fine.score(&self.templates[1], theta, a, b);
+        // Too little of the keyboard in view to judge (hands over half of it), or it still
+        // looks as it did where it is.
+        if !(here.is_finite() && here <= self.placement.0 - p.min_drop) {
+            self.pending = None;
+            return None;
+        }
+        let mid = fine.half();
+        // Steps of the 2-mm search (±3 positions of search/3, ±4 angles of 0.25°), each from
+        // the last one's best while that lies on the search's edge.
+        let dt = p.search_mm / 3.0;
+        let mut c = (f64::NEG_INFINITY, theta, a, b);
+        for _ in 0..p.max_steps {
+            let next = refine(&mid, &self.templates[0], c, 0.25f64.to_radians(), dt);
+            let on_edge = (next.2 - c.2).abs() > 2.5 * dt || (next.3 - c.3).abs() > 2.5 * dt;
+            c = next;
+            if !on_edge {
+                break;
+            }
+        }
+        let moved = |q: &(f64, f64, f64, f64), r: &(f64, f64, f64, f64)| {
+            (q.2 - r.2).hypot(q.3 - r.3) + self.half_extent * (q.1 - r.1).abs()
+        };
+        if moved(&c, &self.placement) < p.min_move_mm {
+            self.pending = None;
+            return None;
+        }
+        let c = refine(&fine, &self.templates[1], c, 0.125f64.to_radians(), 0.7);
+        let c = refine(&fine, &self.templates[1], c, 0.03f64.to_radians(), 0.25);
+        if !(c.0 >= here + p.min_gain) || moved(&c, &self.placement) < p.min_move_mm {
+            self.pending = None;
+            return None;
+        }
+        let seen = match self.pending {
+            Some((q, n)) if moved(&q, &c) < p.min_move_mm => n + 1,
+            _ => 1,
+        };
+        if seen < p.confirmations {
+            self.pending = Some((c, seen));
+            return None;
+        }
+        self.pending = None;
+        self.placement = c;
+        self.moves += 1;
+        Some(self.pose())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     //! The plane frame and pose algebra are checked analytically: a placement's pose must map
     //! the layout centre to the placement and keep the frame right-handed with Z into the keys.
     use super::*;
+
+    #[test]
+    fn drift_parameters_are_validated() {
+        assert!(DriftParams::default().validate().is_ok());
+        let cases: [(&str, DriftParams); 6] = [
+            (
+                "interval_frames",
+                DriftParams {
+                    interval_frames: 0,
+                    ..DriftParams::default()
+                },
+            ),
+            (
+                "search_mm",
+                DriftParams {
+                    search_mm: f64::NAN,
+                    ..DriftParams::default()
+                },
+            ),
+            (
+                "max_steps",
+                DriftParams {
+                    max_steps: 0,
+                    ..DriftParams::default()
+                },
+            ),
+            (
+                "min_move_mm",
+                DriftParams {
+                    min_move_mm: 7.0,
+                    ..DriftParams::default()
+                },
+            ),
+            (
+                "min_gain",
+                DriftParams {
+                    min_gain: -0.1,
+                    ..DriftParams::default()
+                },
+            ),
+            (
+                "min_drop",
+                DriftParams {
+                    min_drop: 1.0,
+                    ..DriftParams::default()
+                },
+            ),
+        ];
+        for (field, p) in cases {
+            let e = p.validate().unwrap_err().to_string();
+            assert!(e.contains(field), "{field}: {e}");
+        }
+    }
 
     #[test]
     fn plane_frame_pose_is_consistent() {

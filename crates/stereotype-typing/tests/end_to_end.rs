@@ -46,6 +46,28 @@ fn render(scenario: &str, seconds: f64) -> tempfile::TempDir {
 
 /// Types the recording in `dir` with `params` and scores it; also returns the events.
 fn recognise(dir: &std::path::Path, params: RecognizerParams) -> (Run, Vec<KeyEvent>) {
+    let (run, events, _) = recognise_shifted(dir, params, None);
+    (run, events)
+}
+
+/// Moves an image `dx` pixels to the right (the columns uncovered repeat the first one).
+fn shift_right(img: &mut stereotype_core::Image<stereotype_core::Rgb8>, dx: usize) {
+    for y in 0..img.height() {
+        let row = img.row_mut(y);
+        let first = row[0];
+        row.copy_within(0..row.len() - dx, dx);
+        row[..dx].fill(first);
+    }
+}
+
+/// [`recognise`], with both views of every frame from `shift.0` on moved `shift.1` pixels to
+/// the right; also returns the error (mm) of the final pose at the layout's centre against
+/// the true pose moved as the images were (see `a_keyboard_that_moves_is_followed`).
+fn recognise_shifted(
+    dir: &std::path::Path,
+    params: RecognizerParams,
+    shift: Option<(usize, usize)>,
+) -> (Run, Vec<KeyEvent>, f64) {
     let rig = stereotype_calib::read_rig(dir.join("rig.yaml")).unwrap();
     let layout = stereotype_layout::Layout::load(dir.join("layout.json")).unwrap();
     let mut src = RecordingSource::open(dir).unwrap();
@@ -53,6 +75,12 @@ fn recognise(dir: &std::path::Path, params: RecognizerParams) -> (Run, Vec<KeyEv
     let mut frame = StereoFrame::default();
     let mut events = Vec::new();
     while src.next_frame(&mut frame).unwrap() {
+        if let Some((from, dx)) = shift
+            && frame.index >= from
+        {
+            shift_right(&mut frame.left, dx);
+            shift_right(&mut frame.right, dx);
+        }
         events.extend_from_slice(rec.process(&frame).unwrap());
     }
     let mut text = TextBuilder::default();
@@ -84,13 +112,21 @@ fn recognise(dir: &std::path::Path, params: RecognizerParams) -> (Run, Vec<KeyEv
         (ours - true_p).norm()
     })
     .fold(0.0, f64::max);
+    // The centre, against the true one moved by the image shift: `dx` pixels at the centre's
+    // depth is `dx·Z/f` mm along the camera's x axis.
+    let (cu, cv) = (b.u + b.w / 2.0, b.v + b.h / 2.0);
+    let mut true_c = r1 * (r * Vector3::new(cu, cv, 0.0) + tt);
+    if let Some((_, dx)) = shift {
+        true_c.x += dx as f64 * true_c.z / rec.rectifier().geometry().f;
+    }
+    let centre_error_mm = (pose.to_camera(cu, cv, 0.0).coords - true_c).norm();
     let run = Run {
         score,
         text: text.text().to_string(),
         truth: truth.text,
         corner_error_mm,
     };
-    (run, events)
+    (run, events, centre_error_mm)
 }
 
 #[test]
@@ -110,6 +146,35 @@ fn quickstart_clip_is_typed() {
         "corner error {} mm",
         r.corner_error_mm
     );
+}
+
+/// A keyboard that slides on the desk is followed. From frame 60 (1 s) of the 3-s quickstart
+/// clip on, both views move 12 pixels to the right: the keyboard (and the hands) move about
+/// 10.5 mm along the camera's x axis at its 450-mm depth (f = 512 px), half a key. Kept where
+/// the first frame put it, the layout's centre then lies that far from where it is and the
+/// key lookups after the move go wrong (measured: key accuracy 0.80, two of the ten matched
+/// presses typed a key over); followed, the centre must lie as close to where the keyboard
+/// moved as registration puts it (4 mm, as the other tests), and no key may be wrong. Without
+/// any move the pose is never changed (checked in `quickstart_clip_is_typed`, whose presses
+/// are all right).
+#[test]
+fn a_keyboard_that_moves_is_followed() {
+    let dir = render("quickstart", 3.0);
+    let shift = Some((60, 12));
+    let fixed = RecognizerParams {
+        drift: None,
+        ..RecognizerParams::default()
+    };
+    let (kept, _, kept_err) = recognise_shifted(dir.path(), fixed, shift);
+    let (followed, _, err) = recognise_shifted(dir.path(), RecognizerParams::default(), shift);
+    assert!(
+        kept_err > 8.0,
+        "kept pose {kept_err} mm from the moved keyboard"
+    );
+    assert!(err < 4.0, "followed pose {err} mm from the moved keyboard");
+    let (k, f) = (&kept.score, &followed.score);
+    assert!(f.key_accuracy >= 1.0, "{f:?} typed {:?}", followed.text);
+    assert!(k.key_accuracy < 1.0, "{k:?} typed {:?}", kept.text);
 }
 
 /// `resting-hands`: the fingers that do not type rest on the home row. Before a press needed

@@ -62,6 +62,10 @@ pub struct Args {
     /// (top-left, top-right, bottom-right, bottom-left).
     #[arg(long, value_delimiter = ',', num_args = 8)]
     pub corners: Option<Vec<f64>>,
+    /// Keep the keyboard where the first frame found it (by default a keyboard that slides on
+    /// the desk is followed).
+    #[arg(long)]
+    pub fixed_keyboard: bool,
     /// Stop after this many frames.
     #[arg(long)]
     pub max_frames: Option<usize>,
@@ -265,6 +269,8 @@ pub struct Outcome {
     pub last_overlay: Option<PathBuf>,
     /// The press detector's parameters (once the keyboard was registered).
     pub press: Option<stereotype_typing::press::PressParams>,
+    /// Times the keyboard was found moved on the desk and followed.
+    pub keyboard_moves: usize,
 }
 
 /// Called after every frame with the recogniser, the frame and its new events.
@@ -424,6 +430,7 @@ pub fn run_recognizer(
         total_s: t_all.elapsed().as_secs_f64(),
         last_overlay,
         press: rec.press_params().copied(),
+        keyboard_moves: rec.keyboard_moves(),
     })
 }
 
@@ -510,6 +517,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         landmarks: a.hands.landmarks()?,
         ..RecognizerParams::default()
     };
+    if a.fixed_keyboard {
+        params.drift = None;
+    }
     let (profile, profile_verifier) = load_profile(a.learn.profile.as_deref(), &a.model, &layout)?;
     if let Some(p) = &profile {
         params.thresholds = Some(p.press);
@@ -658,11 +668,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         .filter(|e| e.kind == EventKind::Press)
         .count();
     eprintln!(
-        "{} frames, {} key presses, recogniser {:.1} fps ({:.1} s in total)",
+        "{} frames, {} key presses, recogniser {:.1} fps ({:.1} s in total){}",
         out.frames,
         presses,
         out.frames as f64 / out.recognizer_s.max(1e-9),
-        out.total_s
+        out.total_s,
+        match out.keyboard_moves {
+            0 => String::new(),
+            n => format!("; the keyboard moved on the desk and was followed {n} times"),
+        }
     );
     if a.events.as_ref().is_none_or(|p| p.as_os_str() != "-") {
         println!("{}", out.text);
