@@ -5,16 +5,18 @@
 //!    parallel to it and 6–45 mm away is the key tops of a mechanical keyboard; without one the
 //!    keyboard is flat (printed on paper) and lies in the desk plane.
 //! 2. **Position in the plane.** The rectified image is resampled onto the key-top plane (an
-//!    orthographic top view, 1 mm per pixel; the gaps on a plane `gap_depth_mm` lower, where the
-//!    plate shows with parallax). A placement's score is the normalised cross-correlation of
-//!    those grey values with +1 inside every key cell and −1 on its border (a key's inside is
-//!    brighter than the gaps on every keyboard we know), times the fraction of samples seen;
-//!    chromatic pixels (skin, wood) are left out. An exhaustive search over rotation (±25°)
+//!    orthographic top view, 1 mm per pixel; the gaps between the keys of a row also on a
+//!    plane `gap_depth_mm` lower, where the plate shows with parallax). A placement's score is
+//!    the normalised cross-correlation of those grey values with +1 inside every key cell and
+//!    −1 on its border (a key's inside is brighter than the gaps on every keyboard we know),
+//!    over the samples seen (at least half of them); chromatic pixels (skin, wood) are left
+//!    out. An exhaustive search over rotation (±25°)
 //!    and translation at 4 mm, then refinement at 2 mm and 1 mm, finds the placement. This is
 //!    direct alignment to the layout's appearance rather than sparse features, because
 //!    keyboards are periodic and sparse descriptors are ambiguous on them.
 //! 3. Or the user gives the four corners of the layout's outline in the left image
 //!    ([`RegistrationParams::corners`]), and only the plane comes from depth.
+//! 4. Afterwards [`KeyboardDrift`] follows a keyboard that slides on the desk.
 
 // `!(x > t)` is deliberate throughout: it also rejects NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -356,7 +358,11 @@ impl PlaneFrame {
 /// Layout sample points relative to the layout centre: inside key cells and on their borders.
 struct Template {
     inside: Vec<(f64, f64)>,
+    /// On the keys' left and right edges, between two keys of a row: sampled on the gap plane.
     gaps: Vec<(f64, f64)>,
+    /// On the keys' far and near edges, between two rows: sampled on the key tops (see
+    /// [`TopView::score`]).
+    row_gaps: Vec<(f64, f64)>,
 }
 
 impl Template {
@@ -384,6 +390,7 @@ impl Template {
             }
         }
         let mut gaps = Vec::new();
+        let mut row_gaps = Vec::new();
         for k in layout.keys() {
             let r = k.rect;
             let inset = 4.0f64.min(r.w / 3.0).min(r.h / 3.0);
@@ -408,8 +415,8 @@ impl Template {
             let per_v = ((r.h / step).round() as usize).max(1);
             for i in 0..per_u {
                 let u = r.u + (i as f64 + 0.5) * r.w / per_u as f64;
-                gaps.push((u - cu, r.v - cv));
-                gaps.push((u - cu, r.v + r.h - cv));
+                row_gaps.push((u - cu, r.v - cv));
+                row_gaps.push((u - cu, r.v + r.h - cv));
             }
             for j in 0..per_v {
                 let v = r.v + (j as f64 + 0.5) * r.h / per_v as f64;
@@ -417,7 +424,15 @@ impl Template {
                 gaps.push((r.u + r.w - cu, v - cv));
             }
         }
-        Self { inside, gaps }
+        Self {
+            inside,
+            gaps,
+            row_gaps,
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.inside.len() + self.gaps.len() + self.row_gaps.len()
     }
 }
 
@@ -471,10 +486,21 @@ impl TopView {
 
     /// Score of the template placed at `(ta, tb)` rotated by `theta`: the normalised
     /// cross-correlation of the samples with +1 inside keys and −1 on the gaps (in [−1, 1]).
+    ///
+    /// The gaps between two keys of a row are sampled on the plane `gap_depth` below the key
+    /// tops, where the plate shows between the caps. Those between two rows are sampled on the
+    /// key tops: the camera looks along the columns, so past a cap's edge it sees the next
+    /// cap's wall, not the plate, and the wall lies in the gap where it meets the key-top
+    /// plane (sampled lower, the gap's point falls on a cap top, and the placement slid 4–6 mm
+    /// along the columns to put its row gaps on darker pixels; docs/algorithms/typing.md).
     fn score(&self, t: &Template, theta: f64, ta: f64, tb: f64) -> f64 {
         let (s, c) = theta.sin_cos();
         let mut acc = Ncc::default();
-        for (pts, sign, img) in [(&t.inside, 1.0, &self.img), (&t.gaps, -1.0, &self.low)] {
+        for (pts, sign, img) in [
+            (&t.inside, 1.0, &self.img),
+            (&t.gaps, -1.0, &self.low),
+            (&t.row_gaps, -1.0, &self.img),
+        ] {
             for &(u, v) in pts.iter() {
                 let g = self.sample(img, ta + c * u - s * v, tb + s * u + c * v);
                 if g.is_finite() {
@@ -482,7 +508,7 @@ impl TopView {
                 }
             }
         }
-        acc.value(t.inside.len() + t.gaps.len())
+        acc.value(t.len())
     }
 
     /// [`Self::score`] for every integer-pixel placement centre in `[i0, i1) × [j0, j1)` at
@@ -496,16 +522,19 @@ impl TopView {
         out: &mut Vec<(f64, f64, f64, f64)>,
     ) {
         let (s, c) = theta.sin_cos();
-        let offs: Vec<(isize, isize, f64)> = t
+        // (dx, dy, label, sampled on the gap plane)
+        let offs: Vec<(isize, isize, f64, bool)> = t
             .inside
             .iter()
-            .map(|p| (p, 1.0))
-            .chain(t.gaps.iter().map(|p| (p, -1.0)))
-            .map(|(&(u, v), sign)| {
+            .map(|p| (p, 1.0, false))
+            .chain(t.gaps.iter().map(|p| (p, -1.0, true)))
+            .chain(t.row_gaps.iter().map(|p| (p, -1.0, false)))
+            .map(|(&(u, v), sign, low)| {
                 (
                     ((c * u - s * v) / self.scale).round() as isize,
                     ((s * u + c * v) / self.scale).round() as isize,
                     sign,
+                    low,
                 )
             })
             .collect();
@@ -513,10 +542,10 @@ impl TopView {
         for j in j0..j1 {
             for i in i0..i1 {
                 let mut acc = Ncc::default();
-                for &(dx, dy, sign) in &offs {
+                for &(dx, dy, sign, low) in &offs {
                     let (x, y) = (i as isize + dx, j as isize + dy);
                     if x >= 0 && y >= 0 && x < w && y < h {
-                        let img = if sign > 0.0 { &self.img } else { &self.low };
+                        let img = if low { &self.low } else { &self.img };
                         let g = img.row(y as usize)[x as usize];
                         if g.is_finite() {
                             acc.add(f64::from(g), sign);
@@ -555,7 +584,13 @@ impl Ncc {
         self.st += t;
         self.stx += t * x;
     }
-    /// NCC times the fraction of `expected` samples seen, or −∞ when fewer than half were.
+    /// The NCC, or −∞ when fewer than half of `expected` samples were seen.
+    ///
+    /// Not weighted by the fraction seen: that weight pulled a keypad half under the typing
+    /// hand toward its uncovered side (the simulated numpad's placement 3.8 mm off along the
+    /// columns in four of five clips, against 0.3 mm or less unweighted), and the periodic
+    /// placements it was meant to keep out (a key over, the outer keys on the desk) lose by
+    /// the case or the paper border their key cells then cover.
     fn value(&self, expected: usize) -> f64 {
         if self.n < 0.5 * expected as f64 || self.n < 8.0 {
             return f64::NEG_INFINITY;
@@ -567,9 +602,7 @@ impl Ncc {
         if !(vx > 1e-9 && vt > 1e-9) {
             return f64::NEG_INFINITY;
         }
-        // Weighted by the fraction seen: a placement half over the desk or the hands must
-        // not win on the keys it does cover.
-        cov / (vx * vt).sqrt() * (n / expected as f64).min(1.0)
+        cov / (vx * vt).sqrt()
     }
 }
 

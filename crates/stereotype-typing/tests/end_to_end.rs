@@ -6,9 +6,10 @@
 //! fingertip is hidden under its own middle joint in both views; since the shoulder tips and
 //! the knuckle landings it finds all eleven (F1 1.0, CER 0). The assertions want every press
 //! found (recall 1) and allow one false press (F1 ≥ 0.95: eleven of twelve give 0.957) and one
-//! wrong character (CER ≤ 0.1 of ten). Registration is checked
-//! against the true keyboard pose: the layout's corners within 4 mm (a fifth of a key, so
-//! every key lookup lands in the right key).
+//! wrong character (CER ≤ 0.1 of ten). Registration is checked against the true keyboard
+//! pose: the layout's corners within 2 mm (a tenth of a key; measured 0.9 mm since the gaps
+//! between rows are sampled on the key tops and the score is no longer weighted by the
+//! fraction seen, 2.1 mm before).
 
 use nalgebra::{Matrix3, Vector3};
 use stereotype_sim::recording::{self, WriteOptions};
@@ -142,7 +143,7 @@ fn quickstart_clip_is_typed() {
     assert!(s.f1 >= 0.95, "{s:?} typed {:?} truth {:?}", r.text, r.truth);
     assert!(s.cer <= 0.1, "{s:?} typed {:?} truth {:?}", r.text, r.truth);
     assert!(
-        r.corner_error_mm < 4.0,
+        r.corner_error_mm < 2.0,
         "corner error {} mm",
         r.corner_error_mm
     );
@@ -154,7 +155,8 @@ fn quickstart_clip_is_typed() {
 /// the first frame put it, the layout's centre then lies that far from where it is and the
 /// key lookups after the move go wrong (measured: key accuracy 0.80, two of the ten matched
 /// presses typed a key over); followed, the centre must lie as close to where the keyboard
-/// moved as registration puts it (4 mm, as the other tests), and no key may be wrong. Without
+/// moved as registration puts it (2 mm, as `quickstart_clip_is_typed`; measured 0.6 mm), and
+/// no key may be wrong. Without
 /// any move the pose is never changed (checked in `quickstart_clip_is_typed`, whose presses
 /// are all right).
 #[test]
@@ -171,7 +173,7 @@ fn a_keyboard_that_moves_is_followed() {
         kept_err > 8.0,
         "kept pose {kept_err} mm from the moved keyboard"
     );
-    assert!(err < 4.0, "followed pose {err} mm from the moved keyboard");
+    assert!(err < 2.0, "followed pose {err} mm from the moved keyboard");
     let (k, f) = (&kept.score, &followed.score);
     assert!(f.key_accuracy >= 1.0, "{f:?} typed {:?}", followed.text);
     assert!(k.key_accuracy < 1.0, "{k:?} typed {:?}", kept.text);
@@ -197,12 +199,14 @@ fn resting_fingers_do_not_type() {
 
 /// `numpad`: a small keypad seen from 300 mm, half hidden by the typing hand in the first
 /// frame. The key plane must be found among the grey pixels (the hand is as big as the pad)
-/// and the layout placed within 4 mm (a fifth of a key).
+/// and the layout placed within 2.5 mm (measured 1.7 mm; while the score was weighted by the
+/// fraction of its samples seen, that weight slid the placement 3.8 mm along the columns away
+/// from the hand, a fifth of a key).
 #[test]
 fn numpad_is_registered() {
     let r = run_clip("numpad", 0.1);
     assert!(
-        r.corner_error_mm < 4.0,
+        r.corner_error_mm < 2.5,
         "corner error {} mm",
         r.corner_error_mm
     );
