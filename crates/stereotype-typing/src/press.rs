@@ -85,8 +85,13 @@ pub struct PressParams {
     pub contact_mm: f64,
     /// Frames a finger may be unobserved before a held key is released.
     pub max_missing_frames: usize,
-    /// Descent a press needs within `stroke_window_ms` (mm; default 3): a resting finger that
-    /// already sits low (its rest misread, or a key held half down) does not type by jitter.
+    /// Descent a press needs within `stroke_window_ms` (mm; default 3.5): a resting finger that
+    /// already sits low (its rest misread, or a key held half down) does not type by jitter,
+    /// nor one whose silhouette's top slides along it while the hand shifts (resting-hands:
+    /// the right ring finger, still on `l`, read 2.9–3.1 mm lower for 14 frames while the
+    /// thumb went to Space). Measured on 40 simulated clips: 3 → 3.5 removes three false
+    /// presses of resting fingers (strokes of 3.05–3.4 mm) and no true press; 4 loses one
+    /// (docs/bench/2026-12-13-typing.md).
     pub min_stroke_mm: f64,
     /// Window for that descent (ms; default 400).
     pub stroke_window_ms: f64,
@@ -284,7 +289,7 @@ impl Default for PressParams {
             },
             contact_mm: 1.0,
             max_missing_frames: 3,
-            min_stroke_mm: 3.0,
+            min_stroke_mm: 3.5,
             stroke_window_ms: 400.0,
             rest_relative: true,
             confirm_ms: 20.0,

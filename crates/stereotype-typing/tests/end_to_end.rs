@@ -182,15 +182,19 @@ fn a_keyboard_that_moves_is_followed() {
 /// `resting-hands`: the fingers that do not type rest on the home row. Before a press needed
 /// a stroke (and while floors were learned at rest) 3 s of it gave 257 false presses per 100
 /// keys, i.e. every resting finger typed. 2 s of it hold five true presses (r, e, s, t,
-/// Space); this code measured all five found and three false presses (the right thumb's
-/// unsteady tip landing on Space, a finger landing on its rest key after a press, one
-/// depth glitch). The assertion holds that: no miss, at most three false presses.
+/// Space). Measured now: r, e, s, t found, one false press (the left middle finger resting
+/// on `d` reads −1.1 mm below its rest after the `s` next to it), and the Space missed (the
+/// right thumb is never seen in these 2 s). Until 2026-12-24 the Space counted as found,
+/// with a wrong key: the right ring finger resting on `l` read 3 mm lower while the thumb
+/// moved and typed `l` in its time, which the 3.5-mm stroke (`PressParams::min_stroke_mm`)
+/// no longer lets through. The assertion: at most one false press, every press found typed
+/// right, and no press missed but the unseen thumb's.
 #[test]
 fn resting_fingers_do_not_type() {
     let r = run_clip("resting-hands", 2.0);
     let s = &r.score;
     assert!(
-        s.predicted - s.matched <= 3 && s.truth == s.matched,
+        s.predicted - s.matched <= 1 && s.matched + 1 >= s.truth && s.key_accuracy >= 1.0,
         "{s:?} typed {:?} truth {:?}",
         r.text,
         r.truth
