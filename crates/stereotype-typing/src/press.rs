@@ -175,6 +175,13 @@ pub struct Landing {
     /// Landings seen at a knuckle well above the pad (see [`KnuckleLanding`]); `None` turns
     /// them off.
     pub knuckle: Option<KnuckleLanding>,
+    /// A key pressed by a landing is also let go when the finger's seen point slides this far
+    /// from where it landed (mm; default 9.5, half a key): a finger holding a key down does
+    /// not slide over the keys, and a landing's release by height alone fails when the dwell
+    /// was the finger's hover (numpad-s36: a ring finger coming back over its home key
+    /// "landed" at +9.8 mm, hovered there at +10.6…+11.5 for 70 frames, below the +13.7 that
+    /// releases it, and its next press, a plain one, was lost).
+    pub release_slide_mm: f64,
 }
 
 /// A landing seen at a knuckle far above the pad: a finger that curls to press a key nearer
@@ -276,6 +283,7 @@ impl Default for Landing {
             max_height_mm: 8.0,
             pad_offset_mm: 10.0,
             knuckle: Some(KnuckleLanding::default()),
+            release_slide_mm: 9.5,
         }
     }
 }
@@ -420,6 +428,13 @@ impl PressParams {
             if !(l.still_ms > 0.0 && l.still_ms <= 500.0) {
                 return bad("landing still_ms", l.still_ms, "0 < value ≤ 500 ms");
             }
+            if !(l.release_slide_mm > 0.0 && l.release_slide_mm.is_finite()) {
+                return bad(
+                    "landing release_slide_mm",
+                    l.release_slide_mm,
+                    "a finite value > 0 mm",
+                );
+            }
             if !(l.spread_mm > 0.0 && l.spread_mm < 20.0) {
                 return bad("landing spread_mm", l.spread_mm, "0 < value < 20 mm");
             }
@@ -529,6 +544,9 @@ struct Held {
     /// Whether `release_above` is compared with the median of the last three heights (a
     /// [`ThumbPress`]) rather than the newest.
     by_median: bool,
+    /// For a press by [`Landing`]: where the finger was seen when it landed (it is let go
+    /// when it slides [`Landing::release_slide_mm`] from there).
+    landed_at: Option<[f64; 2]>,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -916,10 +934,17 @@ impl PressDetector {
         }
         if let Some(held) = st.held {
             let seen = if held.by_median { st.median3() } else { h };
-            let released = match held.release_above {
-                Some(above) => seen > above,
-                None => p.keyboard.is_up(h),
+            let slid = match (held.landed_at, p.landing) {
+                (Some(q), Some(l)) => {
+                    (q[0] - s.pos_mm[0]).hypot(q[1] - s.pos_mm[1]) > l.release_slide_mm
+                }
+                _ => false,
             };
+            let released = slid
+                || match held.release_above {
+                    Some(above) => seen > above,
+                    None => p.keyboard.is_up(h),
+                };
             if released {
                 st.held = None;
                 st.released = Some((held.code_index, t_ms));
@@ -1023,6 +1048,7 @@ impl PressDetector {
         // A landing that dwells above the key tops is seen at a knuckle: its pad lies toward
         // the typist.
         let mut pos = st.contact_pos.unwrap_or(s.pos_mm);
+        let seen_at = pos;
         if let Some(l) = landed
             && !confirmed
             && st.still.0 > 0.0
@@ -1090,6 +1116,7 @@ impl PressDetector {
             confidence,
             release_above,
             by_median,
+            landed_at: (landed.is_some() && !confirmed && !by_median).then_some(seen_at),
         };
         let st = &mut self.fingers[i];
         st.held = Some(held);
@@ -1525,6 +1552,47 @@ mod tests {
         out
     }
 
+    #[test]
+    fn a_landed_key_is_let_go_when_the_finger_slides_away() {
+        // The right ring finger, curled, comes down in place from +22 mm to a dwell at +10 over
+        // `o` (a knuckle landing: it is typed, looked up 10 mm toward the typist), then hovers
+        // at +11 — below the +12.6 that lets a landing go by height — while it slides 12 mm
+        // toward the far edge, and presses there plainly (−4 mm).
+        let layout = Layout::builtin("ansi-104").unwrap();
+        let o = centre(&layout, "KeyO");
+        let far = [o[0], o[1] - 12.0];
+        let mut track: Vec<Option<(f64, [f64; 2])>> = Vec::new();
+        for h in [22.0, 22.1, 21.9, 18.0, 14.0, 11.0, 10.1, 10.0, 10.1, 10.0] {
+            track.push(Some((h, o)));
+        }
+        for k in 1..=6 {
+            let q = [o[0], o[1] - 2.0 * f64::from(k)];
+            track.push(Some((11.0, q)));
+        }
+        for h in [11.0, 11.1, 11.0, 5.0, -1.5, -4.0, -4.0, -4.0, 2.0, 8.0] {
+            track.push(Some((h, far)));
+        }
+        let finger = Finger::new(Hand::Right, 4);
+        let presses = |p: PressParams| -> Vec<(usize, String)> {
+            run_track(p, finger, &track)
+                .iter()
+                .filter(|e| e.kind == EventKind::Press)
+                .map(|e| (e.frame, e.code.clone()))
+                .collect()
+        };
+        let ev = presses(PressParams::default());
+        assert_eq!(ev.len(), 2, "{ev:?}");
+        assert!(ev[0].0 < 10 && ev[1].0 > 16, "{ev:?}");
+        let far_key = layout.key_at(far[0], far[1]).unwrap();
+        assert_eq!(ev[1].1, far_key.code, "{ev:?}");
+        // Released by height only, the landing holds its key and the plain press is lost.
+        let mut held = PressParams::default();
+        if let Some(l) = held.landing.as_mut() {
+            l.release_slide_mm = 1e9;
+        }
+        assert_eq!(presses(held).len(), 1);
+    }
+
     /// The left middle finger pressing `c` in the simulated `quickstart` clip (frames 107–165
     /// of its trace): it hovers over `d` reading +12.3 mm (true +12), curls toward `c`, lost
     /// for a few frames, and its pad goes under its middle joint; the joint reads +25 mm over
@@ -1685,6 +1753,17 @@ mod tests {
             },
         ] {
             assert!(with(bad).validate().is_err(), "{bad:?}");
+        }
+        for slide in [0.0, f64::NAN, f64::INFINITY] {
+            let p = PressParams {
+                landing: Some(Landing {
+                    release_slide_mm: slide,
+                    ..Landing::default()
+                }),
+                ..PressParams::default()
+            };
+            let e = p.validate().unwrap_err().to_string();
+            assert!(e.contains("release_slide_mm"), "{e}");
         }
     }
 
