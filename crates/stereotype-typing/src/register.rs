@@ -876,13 +876,15 @@ pub struct DriftParams {
     pub min_move_mm: f64,
     /// How much better the moved placement must score than the current one on the same
     /// frame (default 0.05, NCC units). A keyboard moved by a quarter key scores 0.07 less
-    /// where it was (simulated quickstart: 0.33 on the keys, 0.26 at 5 mm, below 0 at 10).
+    /// where it was (simulated quickstart, with the earlier score weighted by the fraction of
+    /// samples seen: 0.33 on the keys, 0.26 at 5 mm, below 0 at 10).
     pub min_gain: f64,
     /// How far the current placement's score must have fallen below the score it had when
     /// it was found (default 0.05): the keyboard is no longer where it was. Without this, a
     /// keyboard that did not move but whose score has a second, higher peak a few mm away
-    /// once the hands uncover other keys (the simulated numpad: 0.29 where registration put
-    /// it, 0.46 at 7 mm) would be "followed" there.
+    /// once the hands uncover other keys would be "followed" there (measured with the earlier
+    /// fraction-weighted score: the simulated numpad 0.29 where registration put it, 0.46 at
+    /// 7 mm, in 4 of 8 numpad clips; with it, no move in 43 clips with either score).
     pub min_drop: f64,
     /// Checks in a row that must find the same move (within `min_move_mm`) before the pose
     /// changes (default 2: a hand resting on half the keys for one check moves nothing).
@@ -952,9 +954,11 @@ impl DriftParams {
 /// [`DriftParams::confirmations`] checks in a row.
 ///
 /// The search is the last two stages of [`register_keyboard`]'s (2 mm, then 1 mm and 0.25 mm
-/// around the best), so a check costs a few milliseconds and a move some tens. The plane
-/// itself is kept: a keyboard pushed along the desk stays on it, and a camera that moves
-/// needs a new registration.
+/// around the best); a check that finds the keyboard in place costs about 3 ms (one score),
+/// a move some tens. The plane itself is kept: a keyboard pushed along the desk stays on it,
+/// and a camera that moves needs a new registration, which is not done. A placement from
+/// the user's corners ([`RegistrationParams::corners`]) has no score to fall from and is
+/// never moved.
 pub struct KeyboardDrift {
     params: DriftParams,
     frame: PlaneFrame,
