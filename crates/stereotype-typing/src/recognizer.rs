@@ -361,14 +361,6 @@ impl Recognizer {
                 &self.layout,
                 &self.params.registration,
             )?;
-            if std::env::var("ST_POSE").is_ok() {
-                let c = reg.pose.cam_from_keyboard;
-                eprintln!(
-                    "POSE {:?} {:?}",
-                    c.rotation.as_slice(),
-                    c.translation.as_slice()
-                );
-            }
             let press = match self.params.press {
                 Some(p) => p,
                 None => {
