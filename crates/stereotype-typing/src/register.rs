@@ -864,7 +864,7 @@ fn pose_from_corners(
 pub struct DriftParams {
     /// Frames between two checks (default 15: four times a second at 60 fps, so a move is
     /// followed within half a second with two confirmations; a check that finds nothing
-    /// changed costs about a millisecond).
+    /// changed costs about 3 ms: `bench typing` on quickstart, 0.19 ms more per frame).
     pub interval_frames: usize,
     /// Largest move found in one search step (mm; default 6, each way along both axes);
     /// a search that ends at its edge steps again from there, up to `max_steps` times.
@@ -954,8 +954,8 @@ impl DriftParams {
 /// [`DriftParams::confirmations`] checks in a row.
 ///
 /// The search is the last two stages of [`register_keyboard`]'s (2 mm, then 1 mm and 0.25 mm
-/// around the best); a check that finds the keyboard in place costs about 3 ms (one score),
-/// a move some tens. The plane itself is kept: a keyboard pushed along the desk stays on it,
+/// around the best); a check that finds the keyboard in place costs about 3 ms (one top view
+/// and one score). The plane itself is kept: a keyboard pushed along the desk stays on it,
 /// and a camera that moves needs a new registration, which is not done. A placement from
 /// the user's corners ([`RegistrationParams::corners`]) has no score to fall from and is
 /// never moved.
