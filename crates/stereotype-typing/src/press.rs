@@ -192,18 +192,27 @@ pub struct Landing {
 /// dwell, armed the same way, the same shift toward the typist for the lookup) with a longer
 /// stroke and a higher ceiling.
 ///
+/// The finger may lift and move to its key high up, lost between two views for a few
+/// frames, but the stroke that counts is the one it makes over the key: the descent is
+/// measured from the highest point within `travel_mm` of the dwell.
+///
 /// Two things look alike and are refused. A finger that uncurls back over its home key (the
 /// silhouette's top goes from the joint to the pad, 12–15 mm lower, without the finger going
 /// down) dwells where it sat still before: the dwell must lie `away_mm` from where the finger
-/// last sat still (where its rest level was taken). And a reach whose top slides along the
-/// finger while it comes down moves in the keyboard plane: the descent must stay within
-/// `travel_mm` of the dwell. As every landing, it must go below the finger's rest level when
-/// that rest is low (at most [`Landing::max_height_mm`]); a rest above that is a hover, which a
-/// knuckle's dwell may match.
+/// last sat still (where its rest level was taken); and it comes back from a key nearer the
+/// typist: a dwell that lies wholly above [`Landing::max_height_mm`] must not lie more than
+/// `back_mm` farther from the typist than the top of the descent (a curled finger presses
+/// toward the typist). A reach whose top slides along the finger while it comes down moves
+/// in the keyboard plane, and the part of its descent within `travel_mm` of the dwell is
+/// short. As every landing, it must go below the finger's rest level when that rest is low
+/// (at most [`Landing::max_height_mm`]); a rest above that is a hover, which a knuckle's
+/// dwell may match.
 ///
 /// Measured on 40 simulated clips (docs/bench/2026-12-13-typing.md), with the shoulder tips
 /// that keep such a finger tracked ([`crate::tips::TipParams::shoulder_mm`]): of the 25 `c`
-/// presses (the left middle finger, bottom row) 14 are found, against 1 before.
+/// presses (the left middle finger, bottom row) 14 are found, against 1 before; with the
+/// descent counted near the dwell (the fourteenth session) two more are, and a numpad `5`
+/// reached from `2` is typed on time.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct KnuckleLanding {
     /// Descent within [`PressParams::stroke_window_ms`] (mm; default 12: a hover of 12 mm plus
@@ -218,9 +227,13 @@ pub struct KnuckleLanding {
     pub max_stroke_mm: f64,
     /// Highest the finger may read while still (mm above the key tops; default 18).
     pub max_height_mm: f64,
-    /// Largest move in the keyboard plane from the top of the descent to the dwell (mm;
-    /// default 5).
+    /// Radius around the dwell, in the keyboard plane, within which the descent is measured
+    /// (mm; default 5).
     pub travel_mm: f64,
+    /// Largest move away from the typist (layout `−v`) from the top of the descent to a
+    /// dwell that lies wholly above [`Landing::max_height_mm`] (mm; default 5: numpad-s36's
+    /// index finger came back from `1` to `4` over 7.2 mm and dwelt at +11…+13).
+    pub back_mm: f64,
     /// Distance the dwell must keep from where the finger last sat still (mm; default 9.5,
     /// half a key).
     pub away_mm: f64,
@@ -233,6 +246,7 @@ impl Default for KnuckleLanding {
             max_stroke_mm: 25.0,
             max_height_mm: 18.0,
             travel_mm: 5.0,
+            back_mm: 5.0,
             away_mm: 9.5,
         }
     }
@@ -461,6 +475,9 @@ impl PressParams {
                 if !(k.travel_mm >= 0.0 && k.travel_mm < 50.0) {
                     return bad("knuckle travel_mm", k.travel_mm, "0 ≤ value < 50 mm");
                 }
+                if !(k.back_mm >= 0.0 && k.back_mm.is_finite()) {
+                    return bad("knuckle back_mm", k.back_mm, "a finite value ≥ 0 mm");
+                }
                 if !(k.away_mm >= 0.0 && k.away_mm < 100.0) {
                     return bad("knuckle away_mm", k.away_mm, "0 ≤ value < 100 mm");
                 }
@@ -686,19 +703,24 @@ impl FingerState {
             [] => f64::NAN,
         }
     }
-    /// Whether the dwell that just lasted long enough is a [`KnuckleLanding`]: `stroke` is
-    /// how far the newest sample lies below the peak, `below_rest` whether the dwell lies
-    /// below the rest level (see [`PressDetector`]'s landing), `pos` the newest position.
+    /// Whether the dwell that just lasted long enough is a [`KnuckleLanding`]: `below_rest`
+    /// is whether the dwell lies below the rest level (see [`PressDetector`]'s landing), `pos`
+    /// the newest position.
     fn knuckle_landed(
         &self,
         k: &KnuckleLanding,
         l: &Landing,
-        stroke: f64,
         below_rest: bool,
         pos: [f64; 2],
         window_ms: f64,
     ) -> bool {
+        let Some(&(_, h1)) = self.history[..self.len].last() else {
+            return false;
+        };
         let hovered = self.rest_h.is_some_and(|r| r > l.max_height_mm);
+        let stroke = self
+            .peak_where(window_ms, |d| d[0].hypot(d[1]) <= k.travel_mm)
+            .map_or(f64::NEG_INFINITY, |(peak, _)| peak - h1);
         stroke >= k.stroke_mm
             && stroke <= k.max_stroke_mm
             && self.still.1 <= k.max_height_mm
@@ -706,14 +728,19 @@ impl FingerState {
             && self
                 .rest_pos
                 .is_none_or(|q| (q[0] - pos[0]).hypot(q[1] - pos[1]) >= k.away_mm)
-            && self
-                .peak_travel(window_ms)
-                .is_some_and(|(_, d)| d <= k.travel_mm)
+            && (self.still.0 <= l.max_height_mm
+                || self
+                    .peak_where(window_ms, |_| true)
+                    .is_some_and(|(_, d)| d[1] >= -k.back_mm))
     }
-    /// The highest 3-sample median whose middle sample lies within `window_ms` of the newest,
-    /// and how far the finger has moved in the plane since that middle sample (`None` with
-    /// fewer than three samples in the window).
-    fn peak_travel(&self, window_ms: f64) -> Option<(f64, f64)> {
+    /// The highest 3-sample median whose middle sample lies within `window_ms` of the newest
+    /// and whose position passes `keep`, with the finger's move in the plane from that middle
+    /// sample to the newest (`None` without such a median).
+    fn peak_where(
+        &self,
+        window_ms: f64,
+        keep: impl Fn([f64; 2]) -> bool,
+    ) -> Option<(f64, [f64; 2])> {
         let hist = &self.history[..self.len];
         let &(t1, _) = hist.last()?;
         let q1 = self.pos_hist[self.len - 1];
@@ -724,15 +751,16 @@ impl FingerState {
                 let q = self.pos_hist[k + 1];
                 (
                     median3(w[0].1, w[1].1, w[2].1),
-                    (q[0] - q1[0]).hypot(q[1] - q1[1]),
+                    [q1[0] - q[0], q1[1] - q[1]],
                 )
             })
+            .filter(|&(_, d)| keep(d))
             .max_by(|a, b| a.0.total_cmp(&b.0))
     }
     /// The highest 3-sample median within `window_ms` of the newest sample (see
     /// [`FingerState::stroke`]); with fewer than three samples, the highest one.
     fn peak(&self, window_ms: f64) -> f64 {
-        if let Some((peak, _)) = self.peak_travel(window_ms) {
+        if let Some((peak, _)) = self.peak_where(window_ms, |_| true) {
             return peak;
         }
         let hist = &self.history[..self.len];
@@ -989,7 +1017,7 @@ impl PressDetector {
                 let below_rest = rest_level.is_none_or(|r| hi < r);
                 (below_rest && stroke >= l.stroke_mm && hi <= l.max_height_mm)
                     || l.knuckle.is_some_and(|k| {
-                        st.knuckle_landed(&k, l, stroke, below_rest, s.pos_mm, p.stroke_window_ms)
+                        st.knuckle_landed(&k, l, below_rest, s.pos_mm, p.stroke_window_ms)
                     })
             }
         });
@@ -1542,7 +1570,16 @@ mod tests {
         finger: Finger,
         track: &[Option<(f64, [f64; 2])>],
     ) -> Vec<KeyEvent> {
-        let layout = Layout::builtin("ansi-104").unwrap();
+        run_track_on("ansi-104", params, finger, track)
+    }
+
+    fn run_track_on(
+        layout: &str,
+        params: PressParams,
+        finger: Finger,
+        track: &[Option<(f64, [f64; 2])>],
+    ) -> Vec<KeyEvent> {
+        let layout = Layout::builtin(layout).unwrap();
         let mut det = PressDetector::new(params).unwrap();
         let mut out = Vec::new();
         for (i, t) in track.iter().enumerate() {
@@ -1692,19 +1729,26 @@ mod tests {
         // Without the rule the dwell at +11.5 mm is a hover.
         assert!(presses(&run_track(with(None), l3, CURLED_C)).is_empty());
         // The uncurl over `d` comes down 13.6 mm and dwells: refused because it slides 14.8
-        // mm in the plane while it comes down, and because it dwells where the finger
-        // hovered. Each guard alone refuses it; without both it types `c` a second time.
+        // mm in the plane while it comes down (within 5 mm of the dwell it comes down 4.4),
+        // because it dwells where the finger hovered, and because it comes back 7.3 mm from
+        // the typist to dwell at +12. Each guard alone refuses it; without all three it types
+        // `c` a second time.
         let k = KnuckleLanding::default();
         let no_travel = KnuckleLanding {
             travel_mm: 40.0,
             ..k
         };
         let no_away = KnuckleLanding { away_mm: 0.0, ..k };
+        let no_back = KnuckleLanding { back_mm: 1e9, ..k };
         let neither = KnuckleLanding {
             away_mm: 0.0,
-            ..no_travel
+            ..no_back
         };
-        for guard in [no_travel, no_away] {
+        let neither = KnuckleLanding {
+            travel_mm: 40.0,
+            ..neither
+        };
+        for guard in [no_travel, no_away, no_back] {
             assert_eq!(
                 presses(&run_track(with(Some(guard)), l3, CURLED_C)).len(),
                 1
@@ -1713,6 +1757,151 @@ mod tests {
         let ev = run_track(with(Some(neither)), l3, CURLED_C);
         assert_eq!(presses(&ev).len(), 2, "{ev:?}");
         assert_eq!(presses(&ev)[1].1, "KeyC");
+    }
+
+    /// The left middle finger pressing `c` in the simulated `dim-light-s42` clip (frames
+    /// 126–160 of its trace): it hovers over `d` at +11…+13 mm, lifts to +27 and is lost for
+    /// three frames while it moves to `c`, 13 mm away, reappears at +24.8 over `c`, comes down
+    /// in place to +10.1…+12.1 (its pad, hidden, is at −4) and dwells.
+    const LIFTED_C: &[Option<(f64, [f64; 2])>] = &[
+        Some((11.66, [81.01, 77.06])),
+        Some((12.01, [81.73, 77.40])),
+        Some((12.28, [82.04, 76.94])),
+        Some((12.16, [81.30, 77.32])),
+        Some((11.60, [81.10, 77.52])),
+        Some((12.66, [81.90, 76.93])),
+        Some((11.38, [80.94, 77.52])),
+        Some((12.76, [81.16, 76.63])),
+        Some((11.69, [81.48, 77.42])),
+        Some((12.92, [82.38, 76.21])),
+        Some((11.72, [80.65, 77.09])),
+        Some((12.73, [81.84, 76.77])),
+        Some((12.57, [81.70, 76.90])),
+        Some((13.32, [81.74, 76.34])),
+        Some((12.57, [81.16, 76.78])),
+        Some((11.99, [81.46, 77.23])),
+        Some((10.88, [82.43, 76.44])),
+        Some((15.52, [83.38, 76.67])),
+        Some((26.44, [85.86, 71.73])),
+        Some((27.03, [88.98, 75.34])),
+        None,
+        None,
+        None,
+        Some((24.84, [93.77, 83.74])),
+        Some((20.94, [94.06, 82.68])),
+        Some((18.82, [93.94, 81.34])),
+        Some((13.84, [93.51, 82.83])),
+        Some((11.54, [93.39, 83.27])),
+        Some((10.11, [93.29, 84.13])),
+        Some((12.09, [93.61, 82.43])),
+        Some((11.45, [93.91, 82.96])),
+        Some((12.14, [93.64, 82.36])),
+        Some((12.51, [94.11, 82.51])),
+        Some((11.97, [93.64, 83.08])),
+        Some((12.54, [93.93, 84.70])),
+        Some((16.94, [93.94, 83.00])),
+        Some((23.54, [92.69, 81.84])),
+    ];
+
+    /// The right index finger on the numpad in the simulated `numpad-s36` clip (frames
+    /// 60–106 of its trace): it presses `4` plainly (−4 mm), curls to press `1` (its joint
+    /// comes down in place from +25.7 to +8.4…+8.8), rises to +27 and comes back over `4`,
+    /// 7.2 mm farther from the typist, uncurling as it goes: the joint's +25 gives way to the
+    /// pad's +11…+13 over `4`, where it hovers (true +12 throughout).
+    const NUMPAD_UNCURL: &[Option<(f64, [f64; 2])>] = &[
+        Some((9.16, [8.32, 55.42])),
+        Some((12.05, [8.31, 54.03])),
+        Some((14.62, [7.56, 49.33])),
+        Some((10.61, [9.64, 47.58])),
+        Some((10.11, [9.49, 46.79])),
+        Some((5.51, [9.45, 47.27])),
+        Some((0.15, [9.15, 47.64])),
+        Some((-2.80, [9.17, 48.07])),
+        Some((-6.35, [9.52, 47.36])),
+        Some((-4.78, [9.34, 47.77])),
+        Some((-4.00, [9.25, 47.54])),
+        Some((-4.21, [9.22, 47.79])),
+        Some((-3.87, [9.25, 47.76])),
+        Some((-1.63, [9.67, 47.98])),
+        Some((11.23, [7.92, 41.47])),
+        Some((17.36, [8.92, 47.40])),
+        Some((25.70, [11.19, 52.64])),
+        Some((25.64, [11.15, 54.25])),
+        Some((20.77, [10.40, 53.95])),
+        Some((15.24, [10.13, 53.98])),
+        Some((12.79, [10.81, 53.65])),
+        Some((9.24, [10.85, 53.80])),
+        Some((8.56, [10.38, 53.69])),
+        Some((8.35, [10.81, 53.87])),
+        Some((8.60, [10.83, 53.65])),
+        Some((8.58, [10.42, 53.72])),
+        Some((8.49, [10.82, 53.70])),
+        Some((8.61, [10.90, 53.52])),
+        Some((8.75, [10.60, 53.47])),
+        Some((10.74, [10.80, 53.30])),
+        Some((13.38, [11.38, 52.84])),
+        Some((17.96, [10.84, 52.43])),
+        Some((24.91, [10.82, 52.28])),
+        Some((27.08, [10.48, 52.89])),
+        Some((26.48, [10.39, 51.90])),
+        Some((26.01, [10.60, 49.74])),
+        Some((25.77, [10.10, 47.06])),
+        Some((24.99, [10.80, 44.50])),
+        Some((20.58, [10.10, 43.51])),
+        Some((12.85, [9.44, 46.30])),
+        Some((11.25, [8.96, 46.37])),
+        Some((12.07, [9.04, 45.69])),
+        Some((13.12, [9.52, 44.84])),
+        Some((12.08, [9.45, 44.58])),
+        Some((12.02, [9.34, 42.32])),
+        Some((13.17, [9.93, 38.06])),
+        Some((13.41, [10.17, 39.35])),
+    ];
+
+    #[test]
+    fn a_knuckle_landing_counts_the_descent_made_over_the_key() {
+        let presses = |ev: &[KeyEvent]| {
+            ev.iter()
+                .filter(|e| e.kind == EventKind::Press)
+                .map(|e| (e.frame, e.code.clone()))
+                .collect::<Vec<_>>()
+        };
+        let l3 = Finger::new(Hand::Left, 3);
+        // Its highest point (+26.4, the median about the lift) lies 9 mm from the dwell, but
+        // within 5 mm of it the finger came down from +24.8 to +11.5: 13.3 mm, a press,
+        // found once the dwell has held 30 ms (index 30, frame 156: three frames after the
+        // pad reached the key bottom).
+        let ev = run_track(PressParams::default(), l3, LIFTED_C);
+        assert_eq!(presses(&ev), [(30, "KeyC".to_string())], "{ev:?}");
+        // Seen over the key only from +20.9 mm on (the frame at +24.8 lost too), it came
+        // down 9.5 mm there: no press, though it came down 15 from its highest point.
+        let mut later = LIFTED_C.to_vec();
+        later[23] = None;
+        assert!(presses(&run_track(PressParams::default(), l3, &later)).is_empty());
+
+        // The uncurl back over the numpad's `4` comes down 13.7 mm within 5 mm of where it
+        // dwells at +11…+13, away from where the finger last sat still, but it comes 7.2 mm
+        // from the typist: no press. The two true presses are typed, `1` by its knuckle.
+        let r2 = Finger::new(Hand::Right, 2);
+        let ev = run_track_on("numpad", PressParams::default(), r2, NUMPAD_UNCURL);
+        assert_eq!(
+            presses(&ev),
+            [(8, "Numpad4".to_string()), (23, "Numpad1".to_string())],
+            "{ev:?}"
+        );
+        let no_back = PressParams {
+            landing: Some(Landing {
+                knuckle: Some(KnuckleLanding {
+                    back_mm: 1e9,
+                    ..KnuckleLanding::default()
+                }),
+                ..Landing::default()
+            }),
+            ..PressParams::default()
+        };
+        let ev = run_track_on("numpad", no_back, r2, NUMPAD_UNCURL);
+        assert_eq!(presses(&ev).len(), 3, "{ev:?}");
+        assert_eq!(presses(&ev)[2].1, "Numpad4");
     }
 
     #[test]
@@ -1749,6 +1938,11 @@ mod tests {
             },
             KnuckleLanding {
                 away_mm: f64::NAN,
+                ..k
+            },
+            KnuckleLanding { back_mm: -1.0, ..k },
+            KnuckleLanding {
+                back_mm: f64::INFINITY,
                 ..k
             },
         ] {
