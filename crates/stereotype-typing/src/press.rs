@@ -91,7 +91,10 @@ pub struct PressParams {
     /// the right ring finger, still on `l`, read 2.9–3.1 mm lower for 14 frames while the
     /// thumb went to Space). Measured on 40 simulated clips: 3 → 3.5 removes three false
     /// presses of resting fingers (strokes of 3.05–3.4 mm) and no true press; 4 loses one
-    /// (docs/bench/2026-12-13-typing.md).
+    /// (docs/bench/2026-12-13-typing.md). The descent is counted down to the lowest sample
+    /// of the run below the press level, not the newest: two merged thumbs whose silhouette
+    /// top moves onto the pressing one read 4.7 mm below the recent high and then 3.0
+    /// (resting-hands' Space).
     pub min_stroke_mm: f64,
     /// Window for that descent (ms; default 400).
     pub stroke_window_ms: f64,
@@ -580,6 +583,8 @@ struct FingerState {
     held: Option<Held>,
     /// Time covered by the consecutive samples that met the press condition (ms).
     below_ms: f64,
+    /// The lowest height among those samples (mm).
+    below_low: f64,
     /// Where the finger last sat still (mm; see [`FingerState::update_rest`]).
     rest_h: Option<f64>,
     /// The current run of samples within [`Landing::spread_mm`]: lowest, highest, and the
@@ -1044,6 +1049,11 @@ impl PressDetector {
             }
         };
         if fires {
+            st.below_low = if st.below_ms > 0.0 {
+                st.below_low.min(h)
+            } else {
+                h
+            };
             st.below_ms += st.interval_ms();
         } else {
             st.below_ms = 0.0;
@@ -1054,8 +1064,12 @@ impl PressDetector {
         let stroke_window = st.released.map_or(p.stroke_window_ms, |(_, t)| {
             p.stroke_window_ms.min(t_ms - t - SAME_SAMPLE_MS)
         });
-        let confirmed =
-            fires && st.below_ms >= p.confirm_ms && st.stroke(stroke_window) >= p.min_stroke_mm;
+        // The stroke reaches the run's lowest sample: a press seen below the keys for a frame
+        // and then read back up toward them (a tip whose silhouette point jumps) came down
+        // that far.
+        let confirmed = fires
+            && st.below_ms >= p.confirm_ms
+            && st.stroke(stroke_window) + (h - st.below_low) >= p.min_stroke_mm;
         // A thumb on keys with travel: the median of three below the key tops (and below
         // its rest when that is lower), after coming down from a held hover.
         let thumb = p.thumb.filter(|t| {
@@ -1902,6 +1916,95 @@ mod tests {
         let ev = run_track_on("numpad", no_back, r2, NUMPAD_UNCURL);
         assert_eq!(presses(&ev).len(), 3, "{ev:?}");
         assert_eq!(presses(&ev)[2].1, "Numpad4");
+    }
+
+    /// The top of the two thumbs in the simulated `resting-hands` clip (frames 70–125 of its
+    /// trace, named `L1`): both rest on the space bar, touching, as one silhouette whose top
+    /// reads −2.5…−3.8 mm (true 0). The right thumb lifts behind the left one and presses
+    /// (true −4 from frame 117); the top moves onto it 9 mm to the right and reads −6.7, −5.0,
+    /// −5.0, then back up.
+    const MERGED_THUMBS: &[Option<(f64, [f64; 2])>] = &[
+        Some((-3.00, [123.40, 114.54])),
+        Some((-2.90, [123.40, 114.39])),
+        Some((-2.55, [124.00, 114.15])),
+        Some((-2.75, [123.36, 114.29])),
+        Some((-2.72, [123.41, 114.20])),
+        Some((-2.85, [123.40, 114.31])),
+        Some((-2.81, [123.40, 114.32])),
+        Some((-2.99, [123.87, 114.51])),
+        Some((-2.72, [124.01, 114.20])),
+        Some((-2.76, [123.38, 114.27])),
+        Some((-2.71, [123.83, 114.19])),
+        Some((-2.73, [123.37, 114.17])),
+        Some((-2.93, [123.38, 114.42])),
+        Some((-2.55, [123.63, 114.04])),
+        Some((-2.78, [123.25, 114.21])),
+        Some((-2.85, [123.05, 114.32])),
+        Some((-2.66, [123.30, 114.11])),
+        Some((-2.66, [122.47, 114.01])),
+        Some((-3.12, [123.98, 113.24])),
+        Some((-2.74, [126.07, 110.57])),
+        Some((-3.40, [128.97, 107.99])),
+        Some((-3.25, [131.00, 105.41])),
+        Some((-2.98, [131.96, 105.04])),
+        Some((-3.22, [131.78, 105.34])),
+        Some((-3.31, [131.78, 105.45])),
+        Some((-3.21, [131.78, 105.50])),
+        Some((-3.36, [131.77, 105.62])),
+        Some((-3.23, [131.78, 105.64])),
+        Some((-3.29, [131.78, 105.73])),
+        Some((-3.43, [131.68, 105.86])),
+        Some((-3.75, [131.76, 106.27])),
+        Some((-3.46, [131.77, 106.04])),
+        Some((-3.52, [131.77, 106.12])),
+        Some((-3.35, [130.87, 105.91])),
+        Some((-3.38, [131.66, 106.07])),
+        Some((-3.18, [130.63, 107.20])),
+        Some((-3.39, [128.26, 109.52])),
+        Some((-2.45, [125.84, 111.38])),
+        Some((-2.76, [124.27, 113.65])),
+        Some((-2.83, [123.31, 114.73])),
+        Some((-3.30, [123.23, 115.15])),
+        Some((-3.08, [122.37, 114.94])),
+        Some((-2.83, [122.38, 114.71])),
+        Some((-2.56, [122.39, 114.45])),
+        Some((-1.35, [131.11, 112.45])),
+        Some((-2.08, [130.81, 111.56])),
+        Some((-6.74, [130.93, 112.65])),
+        Some((-5.04, [131.30, 110.46])),
+        Some((-5.02, [131.40, 110.38])),
+        Some((-1.26, [131.76, 107.34])),
+        Some((4.20, [132.80, 103.77])),
+        Some((-2.64, [131.52, 111.10])),
+        Some((-1.39, [131.66, 111.99])),
+        Some((-2.42, [122.40, 114.07])),
+        Some((-2.77, [123.30, 114.37])),
+        Some((-2.95, [122.42, 114.45])),
+    ];
+
+    #[test]
+    fn a_stroke_counts_down_to_the_lowest_sample_of_the_press() {
+        // Rest −3.4 mm: a press must read below −4.4 for 20 ms (two samples) and come down
+        // 3.5 mm from the highest 3-sample median (−2.1). The second sample below (−5.0) lies
+        // only 3.0 below it, the first (−6.7) 4.7: the stroke counts the run's lowest.
+        let l1 = Finger::new(Hand::Left, 1);
+        let ev = run_track_on("ansi-tkl", PressParams::default(), l1, MERGED_THUMBS);
+        let presses: Vec<_> = ev
+            .iter()
+            .filter(|e| e.kind == EventKind::Press)
+            .map(|e| (e.frame, e.code.as_str()))
+            .collect();
+        assert_eq!(presses, [(47, "Space")], "{ev:?}");
+        // With a stroke of 5 mm the run does not reach it either way.
+        let deeper = PressParams {
+            min_stroke_mm: 5.0,
+            ..PressParams::default()
+        };
+        assert!(
+            run_track_on("ansi-tkl", deeper, l1, MERGED_THUMBS)
+                .iter()
+                .all(|e| e.kind != EventKind::Press)
+        );
     }
 
     #[test]

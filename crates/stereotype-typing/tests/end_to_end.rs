@@ -182,19 +182,21 @@ fn a_keyboard_that_moves_is_followed() {
 /// `resting-hands`: the fingers that do not type rest on the home row. Before a press needed
 /// a stroke (and while floors were learned at rest) 3 s of it gave 257 false presses per 100
 /// keys, i.e. every resting finger typed. 2 s of it hold five true presses (r, e, s, t,
-/// Space). Measured now: r, e, s, t found, one false press (the left middle finger resting
-/// on `d` reads −1.1 mm below its rest after the `s` next to it), and the Space missed (the
-/// right thumb is never seen in these 2 s). Until 2026-12-24 the Space counted as found,
-/// with a wrong key: the right ring finger resting on `l` read 3 mm lower while the thumb
-/// moved and typed `l` in its time, which the 3.5-mm stroke (`PressParams::min_stroke_mm`)
-/// no longer lets through. The assertion: at most one false press, every press found typed
-/// right, and no press missed but the unseen thumb's.
+/// Space). Measured now: all five found, one false press (the left middle finger resting on
+/// `d` reads −1.1 mm below its rest after the `s` next to it). The right thumb is never seen
+/// on its own: it rests against the left one, and their joint silhouette's top moves onto it
+/// as it presses, reading 4.7 mm below the recent high for one frame and 3.0 the next, which
+/// the stroke counted to the run's lowest sample takes (the fourteenth session; before, the
+/// Space was missed). Until 2026-12-24 the Space counted as found, with a wrong key: the
+/// right ring finger resting on `l` read 3 mm lower while the thumb moved and typed `l` in
+/// its time, which the 3.5-mm stroke (`PressParams::min_stroke_mm`) no longer lets through.
+/// The assertion: at most one false press, every press found and typed right.
 #[test]
 fn resting_fingers_do_not_type() {
     let r = run_clip("resting-hands", 2.0);
     let s = &r.score;
     assert!(
-        s.predicted - s.matched <= 1 && s.matched + 1 >= s.truth && s.key_accuracy >= 1.0,
+        s.predicted - s.matched <= 1 && s.matched >= s.truth && s.key_accuracy >= 1.0,
         "{s:?} typed {:?} truth {:?}",
         r.text,
         r.truth
