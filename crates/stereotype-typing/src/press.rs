@@ -98,6 +98,16 @@ pub struct PressParams {
     pub min_stroke_mm: f64,
     /// Window for that descent (ms; default 400).
     pub stroke_window_ms: f64,
+    /// A finger whose heights have stayed within 1.5 mm for this long has settled, and a
+    /// stroke counts only from where it settled (ms; default 100, `None` turns it off): a
+    /// finger that came down onto its rest key and sits there has spent that descent, and a
+    /// reading that later sags by a millimetre is no press (resting-hands: the left middle
+    /// finger came back onto `d` from `e` at +7 mm, sat at −0.3…+0.7 for 150 ms, then read
+    /// −1.1 while the ring finger beside it pressed `s`, and typed `d`). A finger that hovers
+    /// still before it presses settles at its hover, which the stroke still counts from.
+    /// Measured on 40 simulated clips: that false press goes and nothing else changes (100
+    /// and 150 ms alike; docs/bench/2026-12-13-typing.md).
+    pub settle_ms: Option<f64>,
     /// Mechanical presses must go `press_depth_mm` below the finger's own rest level when it
     /// rests below the key tops (default true): a rest misread low is not a press.
     pub rest_relative: bool,
@@ -316,6 +326,7 @@ impl Default for PressParams {
             max_missing_frames: 3,
             min_stroke_mm: 3.5,
             stroke_window_ms: 400.0,
+            settle_ms: Some(100.0),
             rest_relative: true,
             confirm_ms: 20.0,
             handover_ms: 50.0,
@@ -426,6 +437,11 @@ impl PressParams {
             && !(v.is_finite() && v > 0.0)
         {
             return bad("max_speed_mm_s", v, "a finite value > 0 mm/s");
+        }
+        if let Some(v) = self.settle_ms
+            && !(v.is_finite() && v > 0.0)
+        {
+            return bad("settle_ms", v, "a finite value > 0 ms");
         }
         if let Some(t) = self.thumb {
             if !(t.level_mm.is_finite() && t.level_mm.abs() < 10.0) {
@@ -585,6 +601,11 @@ struct FingerState {
     below_ms: f64,
     /// The lowest height among those samples (mm).
     below_low: f64,
+    /// The current run of consecutive samples within [`REST_SPREAD_MM`]: lowest, highest,
+    /// and the time of its first sample (ms; NaN before any).
+    calm: (f64, f64, f64),
+    /// When the latest such run that lasted [`PressParams::settle_ms`] began (ms).
+    settled_at: Option<f64>,
     /// Where the finger last sat still (mm; see [`FingerState::update_rest`]).
     rest_h: Option<f64>,
     /// The current run of samples within [`Landing::spread_mm`]: lowest, highest, and the
@@ -646,6 +667,20 @@ impl FingerState {
             self.rest_pos = Some([sum[0] / n, sum[1] / n]);
             last.sort_by(f64::total_cmp);
             self.rest_h = Some(last[REST_SAMPLES / 2]);
+        }
+    }
+    /// Extends the calm run with `h` (the newest sample, at `t_ms`) or starts a new one; marks
+    /// the finger settled once the run has lasted `settle_ms`.
+    fn update_calm(&mut self, t_ms: f64, h: f64, settle_ms: Option<f64>) {
+        let (lo, hi, t0) = self.calm;
+        let (nlo, nhi) = (lo.min(h), hi.max(h));
+        self.calm = if self.len > 1 && t0.is_finite() && nhi - nlo < REST_SPREAD_MM {
+            (nlo, nhi, t0)
+        } else {
+            (h, h, t_ms)
+        };
+        if settle_ms.is_some_and(|ms| t_ms - self.calm.2 >= ms) {
+            self.settled_at = Some(self.calm.2);
         }
     }
     /// Extends the run of still samples with `h` (the newest sample) or starts a new one.
@@ -931,6 +966,7 @@ impl PressDetector {
         if st.missing > 0 {
             // A gap breaks a dwell: the finger was not seen holding still.
             st.still = (f64::NAN, f64::NAN, -1.0);
+            st.calm = (f64::NAN, f64::NAN, f64::NAN);
         }
         st.missing = 0;
         if let (Some(vmax), Some(q), Some(&(t0, _))) =
@@ -939,12 +975,15 @@ impl PressDetector {
         {
             st.len = 0;
             st.still = (f64::NAN, f64::NAN, -1.0);
+            st.calm = (f64::NAN, f64::NAN, f64::NAN);
+            st.settled_at = None;
             st.below_ms = 0.0;
             st.landing_armed = false;
             st.thumb_armed = false;
         }
         st.last_pos = Some(s.pos_mm);
         st.push(t_ms, s.height_mm, s.pos_mm);
+        st.update_calm(t_ms, s.height_mm, p.settle_ms);
         if let Some(l) = p.landing {
             st.update_still(s.height_mm, l.spread_mm);
             if s.height_mm > l.max_height_mm + l.spread_mm {
@@ -1064,6 +1103,10 @@ impl PressDetector {
         let stroke_window = st.released.map_or(p.stroke_window_ms, |(_, t)| {
             p.stroke_window_ms.min(t_ms - t - SAME_SAMPLE_MS)
         });
+        // Nor does a stroke count from before the finger last settled.
+        let stroke_window = st
+            .settled_at
+            .map_or(stroke_window, |t0| stroke_window.min(t_ms - t0));
         // The stroke reaches the run's lowest sample: a press seen below the keys for a frame
         // and then read back up toward them (a tip whose silhouette point jumps) came down
         // that far.
@@ -2007,6 +2050,77 @@ mod tests {
         );
     }
 
+    /// The left middle finger in the simulated `resting-hands` clip (frames 41–82 of its
+    /// trace): it presses `e` (−7.4…−3.7 mm), lifts to +7, comes back onto `d` and sits there
+    /// touching (true 0), reading −0.3…+0.7 for 150 ms; then, while the ring finger beside it
+    /// presses `s`, it sags to −0.4…−1.1 for six frames.
+    const SAGGING_REST: &[Option<(f64, [f64; 2])>] = &[
+        Some((-3.09, [80.88, 73.47])),
+        Some((-2.42, [77.72, 68.80])),
+        Some((-0.13, [76.46, 62.82])),
+        Some((2.43, [75.61, 58.67])),
+        Some((3.13, [74.71, 57.16])),
+        Some((2.12, [74.69, 57.16])),
+        Some((-0.12, [74.96, 56.79])),
+        Some((-3.37, [75.38, 56.73])),
+        Some((-4.49, [74.65, 56.39])),
+        Some((-7.36, [75.00, 56.41])),
+        Some((-4.27, [74.87, 56.57])),
+        Some((-3.68, [74.99, 56.22])),
+        Some((-4.01, [75.59, 56.71])),
+        Some((-0.35, [75.31, 56.24])),
+        Some((0.62, [75.41, 56.63])),
+        Some((3.60, [73.96, 57.60])),
+        Some((7.06, [74.66, 56.79])),
+        Some((6.90, [74.64, 57.34])),
+        Some((5.72, [74.91, 59.09])),
+        Some((4.60, [76.82, 61.94])),
+        Some((2.67, [78.03, 66.44])),
+        Some((2.08, [79.97, 70.49])),
+        Some((-0.30, [80.54, 75.11])),
+        Some((0.02, [82.04, 76.23])),
+        Some((-0.33, [81.87, 76.83])),
+        Some((-0.01, [82.11, 76.82])),
+        Some((0.67, [82.26, 76.66])),
+        Some((-0.07, [82.15, 77.23])),
+        Some((-0.06, [82.15, 77.26])),
+        Some((-0.06, [82.15, 77.22])),
+        Some((-0.11, [82.15, 77.29])),
+        Some((-0.05, [83.04, 77.28])),
+        Some((-0.87, [82.03, 77.90])),
+        Some((-0.36, [82.87, 77.55])),
+        Some((-1.05, [82.01, 78.07])),
+        Some((-1.06, [82.01, 78.10])),
+        Some((-1.08, [82.02, 78.13])),
+        Some((-0.77, [82.07, 77.91])),
+        Some((-0.33, [82.15, 77.60])),
+        Some((-0.24, [82.16, 77.48])),
+        Some((0.23, [82.23, 77.08])),
+        Some((-0.21, [82.16, 77.42])),
+    ];
+
+    #[test]
+    fn a_settled_finger_has_spent_its_descent() {
+        let l3 = Finger::new(Hand::Left, 3);
+        let presses = |p: PressParams| {
+            run_track(p, l3, SAGGING_REST)
+                .iter()
+                .filter(|e| e.kind == EventKind::Press)
+                .map(|e| (e.frame, e.code.clone()))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(presses(PressParams::default()), [(8, "KeyE".to_string())]);
+        // Counted from the +7-mm lift 18 frames before, the sag is a 3.5-mm stroke.
+        let unsettled = PressParams {
+            settle_ms: None,
+            ..PressParams::default()
+        };
+        assert_eq!(
+            presses(unsettled),
+            [(8, "KeyE".to_string()), (35, "KeyD".to_string())]
+        );
+    }
+
     #[test]
     fn knuckle_landing_parameters_are_validated() {
         let with = |k: KnuckleLanding| PressParams {
@@ -2366,6 +2480,22 @@ mod tests {
             })
         ));
         assert!(PressDetector::new(p).is_err());
+        for bad in [f64::NAN, 0.0, f64::INFINITY] {
+            let p = PressParams {
+                settle_ms: Some(bad),
+                ..PressParams::default()
+            };
+            assert!(
+                matches!(
+                    p.validate(),
+                    Err(TypingError::InvalidParam {
+                        name: "settle_ms",
+                        ..
+                    })
+                ),
+                "{bad}"
+            );
+        }
         for bad in [f64::NAN, -1.0, 501.0] {
             let p = PressParams {
                 handover_ms: bad,

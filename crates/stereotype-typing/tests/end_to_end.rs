@@ -182,12 +182,15 @@ fn a_keyboard_that_moves_is_followed() {
 /// `resting-hands`: the fingers that do not type rest on the home row. Before a press needed
 /// a stroke (and while floors were learned at rest) 3 s of it gave 257 false presses per 100
 /// keys, i.e. every resting finger typed. 2 s of it hold five true presses (r, e, s, t,
-/// Space). Measured now: all five found, one false press (the left middle finger resting on
-/// `d` reads −1.1 mm below its rest after the `s` next to it). The right thumb is never seen
-/// on its own: it rests against the left one, and their joint silhouette's top moves onto it
-/// as it presses, reading 4.7 mm below the recent high for one frame and 3.0 the next, which
-/// the stroke counted to the run's lowest sample takes (the fourteenth session; before, the
-/// Space was missed). Until 2026-12-24 the Space counted as found, with a wrong key: the
+/// Space). Measured now: all five found, and one false press: the left middle finger,
+/// unseen while it lifts from `d`, reappears for one frame under the ring finger's name at
+/// −2.8 mm (true +1.4) after a two-frame gap, which counts as 50 ms below the keys (counting
+/// a sample after a gap as one frame removes it here, but loses this clip's true `s`, whose
+/// tip also comes back after a gap, and changes nothing on 40 other simulated clips: not
+/// done). The right thumb is never seen on its own: it rests against the left one, and their
+/// joint silhouette's top moves onto it as it presses, reading 4.7 mm below the recent high
+/// for one frame and 3.0 the next, which the stroke counted down to the run's lowest sample
+/// takes (the fourteenth session; before, the Space was missed). Until 2026-12-24 the Space counted as found, with a wrong key: the
 /// right ring finger resting on `l` read 3 mm lower while the thumb moved and typed `l` in
 /// its time, which the 3.5-mm stroke (`PressParams::min_stroke_mm`) no longer lets through.
 /// The assertion: at most one false press, every press found and typed right.
