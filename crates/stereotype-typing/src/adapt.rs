@@ -142,6 +142,11 @@ impl HeightReference {
         })
     }
 
+    /// Forgets what was learned (for heights measured against a new keyboard pose).
+    pub fn reset(&mut self) {
+        self.fingers = [FingerFloor::default(); 10];
+    }
+
     /// The pad height for finger `i` measured at `h` (mm) at time `t_ms`.
     pub fn update(&mut self, i: usize, t_ms: f64, h: f64) -> f64 {
         let p = self.params;

@@ -872,6 +872,26 @@ impl PressDetector {
         })
     }
 
+    /// Forgets every finger's history (heights, rest levels, dwells), letting up the keys
+    /// that are down (their releases are pushed onto `out`): for heights measured against a
+    /// new keyboard pose, which the old ones cannot be compared with.
+    pub fn reset(&mut self, frame: usize, t_ms: f64, layout: &Layout, out: &mut Vec<KeyEvent>) {
+        for (st, finger) in self.fingers.iter_mut().zip(stereotype_layout::Finger::ALL) {
+            if let Some(held) = st.held.take() {
+                out.push(event(
+                    layout,
+                    EventKind::Release,
+                    frame,
+                    t_ms,
+                    finger,
+                    &held,
+                    f64::NAN,
+                ));
+            }
+            *st = FingerState::default();
+        }
+    }
+
     /// Adds a verifier that may veto candidate presses.
     #[must_use]
     pub fn with_verifier(mut self, v: Box<dyn PressVerifier>) -> Self {
@@ -2119,6 +2139,43 @@ mod tests {
             presses(unsettled),
             [(8, "KeyE".to_string()), (35, "KeyD".to_string())]
         );
+    }
+
+    #[test]
+    fn a_reset_lets_up_held_keys_and_forgets_the_stroke() {
+        let layout = Layout::builtin("ansi-104").unwrap();
+        let f = Finger::new(Hand::Left, 2);
+        let q = centre(&layout, "KeyF");
+        let mut det = PressDetector::new(PressParams::default()).unwrap();
+        let mut out = Vec::new();
+        let feed = |det: &mut PressDetector, i: usize, h: f64, out: &mut Vec<KeyEvent>| {
+            det.update(
+                i,
+                i as f64 * 1000.0 / 60.0,
+                &[sample(f, q, h)],
+                &layout,
+                out,
+            );
+        };
+        // Hover at +10, come down to −4: `f` goes down.
+        for (i, &h) in [10.0, 10.0, 10.0, 5.0, 0.0, -4.0, -4.0, -4.0]
+            .iter()
+            .enumerate()
+        {
+            feed(&mut det, i, h, &mut out);
+        }
+        assert_eq!(out.len(), 1);
+        assert_eq!(
+            (out[0].kind, out[0].code.as_str()),
+            (EventKind::Press, "KeyF")
+        );
+        det.reset(8, 8.0 * 1000.0 / 60.0, &layout, &mut out);
+        assert_eq!((out[1].kind, out[1].frame), (EventKind::Release, 8));
+        // Still at −4 after the reset: no stroke seen, no press.
+        for i in 9..20 {
+            feed(&mut det, i, -4.0, &mut out);
+        }
+        assert_eq!(out.len(), 2, "{out:?}");
     }
 
     #[test]

@@ -24,7 +24,8 @@ use crate::press::{PressDetector, PressParams, PressVerifier, TipSample, Verifie
 use crate::profile::PressThresholds;
 use crate::rectify::StereoRectifier;
 use crate::register::{
-    DriftParams, KeyboardDrift, KeyboardPose, Registration, RegistrationParams, register_keyboard,
+    Drift, DriftParams, KeyboardDrift, KeyboardPose, Registration, RegistrationParams,
+    register_keyboard,
 };
 use crate::source::StereoFrame;
 use crate::tips::{Tip, TipDetector, TipParams};
@@ -98,7 +99,8 @@ pub struct FrameReport {
     /// height reference (`adapt`) turned it into the sample's (mm; NaN where not seen): how
     /// far above the key tops the top of the silhouette really is.
     pub measured_mm: [f64; 10],
-    /// The keyboard was found moved in this frame and the pose follows it from here on.
+    /// The keyboard was found moved in this frame (followed, or registered again) and the
+    /// pose follows it from here on.
     pub keyboard_moved: bool,
 }
 
@@ -112,6 +114,12 @@ pub struct Recognizer {
     rectifier: StereoRectifier,
     registration: Option<Registration>,
     drift: Option<KeyboardDrift>,
+    /// Moves followed by earlier drift trackers (each registration starts a new one).
+    moves_before: usize,
+    /// Registrations done: the first, and one for each time the keyboard was lost.
+    registrations: usize,
+    /// The keyboard was lost: this frame is rectified whole and registered again.
+    reregister: bool,
     tips: TipDetector,
     tracker: FingerTracker,
     press: Option<PressDetector>,
@@ -163,6 +171,9 @@ impl Recognizer {
             rectifier,
             registration: None,
             drift: None,
+            moves_before: 0,
+            registrations: 0,
+            reregister: false,
             tips,
             tracker,
             press: None,
@@ -263,7 +274,15 @@ impl Recognizer {
     /// How many times the keyboard was found moved and the pose followed it.
     #[must_use]
     pub fn keyboard_moves(&self) -> usize {
-        self.drift.as_ref().map_or(0, KeyboardDrift::moves)
+        self.moves_before + self.drift.as_ref().map_or(0, KeyboardDrift::moves)
+    }
+
+    /// How many times the keyboard was registered: once at the start, and again each time it
+    /// was lost (the camera moved, or the keyboard jumped beyond the drift search's reach;
+    /// see [`DriftParams::lost_drop`]).
+    #[must_use]
+    pub fn keyboard_registrations(&self) -> usize {
+        self.registrations
     }
 
     /// The rectified left ROI of the last frame.
@@ -353,6 +372,10 @@ impl Recognizer {
             &mut self.left,
             &mut self.right,
         )?;
+        if self.reregister {
+            self.reregister = false;
+            return self.register_again(frame);
+        }
         if self.registration.is_none() {
             let reg = register_keyboard(
                 &self.left.view(),
@@ -361,6 +384,7 @@ impl Recognizer {
                 &self.layout,
                 &self.params.registration,
             )?;
+            self.registrations = 1;
             let press = match self.params.press {
                 Some(p) => p,
                 None => {
@@ -413,17 +437,27 @@ impl Recognizer {
         // A keyboard that slid on the desk: the pose follows it from this frame on, and the
         // region from the next.
         let mut moved = None;
-        if let (Some(d), Some(reg)) = (self.drift.as_mut(), self.registration.as_mut())
-            && let Some(p) = d.update(
+        if let (Some(d), Some(reg)) = (self.drift.as_mut(), self.registration.as_mut()) {
+            match d.update(
                 &self.left.view(),
                 self.rectifier.roi().y,
                 self.rectifier.geometry(),
-            )
-        {
-            reg.pose = p;
-            moved = Some(p);
-            if let Some(t) = self.landmarks.as_mut() {
-                t.set_pose(&p);
+            ) {
+                Some(Drift::Moved(p)) => {
+                    reg.pose = p;
+                    moved = Some(p);
+                    if let Some(t) = self.landmarks.as_mut() {
+                        t.set_pose(&p);
+                    }
+                }
+                // Registered again on the next frame, rectified whole.
+                Some(Drift::Lost) => {
+                    self.reregister = true;
+                    let size = self.rectifier.geometry().size;
+                    self.rectifier
+                        .set_roi(Rect::new(0, 0, size.width, size.height));
+                }
+                None => {}
             }
         }
         let pose = self.registration.as_ref().map(|r| r.pose);
@@ -434,6 +468,60 @@ impl Recognizer {
             self.report.keyboard_moved = true;
             self.set_roi(&p);
         }
+        Ok(&self.events)
+    }
+
+    /// Registers the keyboard again on this frame (rectified whole) after it was lost. A new
+    /// placement is taken when it scores at least as well as the lost one did when it was
+    /// found, less [`DriftParams::lost_drop`] (a keyboard, not the best of a desk); else, or
+    /// when nothing registers, the old pose stays and its drift checks go on. A new pose
+    /// starts the fingers afresh (tracks, press histories, learned height floors); keys
+    /// still down are let up.
+    fn register_again(&mut self, frame: &StereoFrame) -> Result<&[KeyEvent], TypingError> {
+        let Some(old) = self.registration.as_ref().map(|r| r.pose) else {
+            return Ok(&self.events);
+        };
+        let lost_drop = self.params.drift.map_or(0.0, |d| d.lost_drop);
+        let found = register_keyboard(
+            &self.left.view(),
+            &self.right.view(),
+            self.rectifier.geometry(),
+            &self.layout,
+            &self.params.registration,
+        )
+        .ok()
+        .filter(|r| r.pose.printed == old.printed && r.pose.score >= old.score - lost_drop);
+        let pose = match (found, self.params.drift) {
+            (Some(reg), Some(d)) => {
+                self.moves_before += self.drift.as_ref().map_or(0, KeyboardDrift::moves);
+                self.drift = Some(KeyboardDrift::new(
+                    &reg,
+                    &self.layout,
+                    &self.params.registration,
+                    d,
+                )?);
+                let pose = reg.pose;
+                self.registration = Some(reg);
+                self.registrations += 1;
+                // Heights and positions seen since the keyboard was lost were measured
+                // against the wrong pose: start the fingers afresh.
+                if let Some(p) = self.press.as_mut() {
+                    p.reset(frame.index, frame.t_ms(), &self.layout, &mut self.events);
+                }
+                if let Some(h) = self.heights.as_mut() {
+                    h.reset();
+                }
+                self.tracker = FingerTracker::new(self.params.track, &self.layout)?;
+                if let Some(t) = self.landmarks.as_mut() {
+                    t.set_pose(&pose);
+                }
+                pose
+            }
+            _ => old,
+        };
+        self.detect(frame, &pose)?;
+        self.report.keyboard_moved = pose != old;
+        self.set_roi(&pose);
         Ok(&self.events)
     }
 

@@ -889,6 +889,16 @@ pub struct DriftParams {
     /// Checks in a row that must find the same move (within `min_move_mm`) before the pose
     /// changes (default 2: a hand resting on half the keys for one check moves nothing).
     pub confirmations: usize,
+    /// The keyboard is lost — the camera moved, or the keyboard jumped farther than the
+    /// search reaches — when, in `confirmations` checks in a row, neither the current
+    /// placement nor the best one the search finds around it scores within this much of the
+    /// score the placement had when it was found (default 0.2, NCC units): the recogniser
+    /// then registers the keyboard anew ([`crate::recognizer::Recognizer`]). Measured on 43
+    /// simulated clips of a keyboard that stays put, the current placement's score never fell
+    /// more than 0.064 below it (a printed keyboard under the hands); a camera moved 30 mm
+    /// nearer, 4° round and 3° steeper dropped it from 0.40 to −0.05, and the best placement
+    /// within the search's reach scored 0.16.
+    pub lost_drop: f64,
 }
 
 impl Default for DriftParams {
@@ -901,6 +911,7 @@ impl Default for DriftParams {
             min_gain: 0.05,
             min_drop: 0.05,
             confirmations: 2,
+            lost_drop: 0.2,
         }
     }
 }
@@ -943,6 +954,13 @@ impl DriftParams {
         if self.confirmations == 0 {
             return bad("drift confirmations", "0".into(), "at least 1");
         }
+        if !(self.lost_drop > self.min_drop && self.lost_drop <= 2.0) {
+            return bad(
+                "drift lost_drop",
+                self.lost_drop.to_string(),
+                "above min_drop, at most 2",
+            );
+        }
         Ok(())
     }
 }
@@ -956,7 +974,8 @@ impl DriftParams {
 /// The search is the last two stages of [`register_keyboard`]'s (2 mm, then 1 mm and 0.25 mm
 /// around the best); a check that finds the keyboard in place costs about 3 ms (one top view
 /// and one score). The plane itself is kept: a keyboard pushed along the desk stays on it,
-/// and a camera that moves needs a new registration, which is not done. A placement from
+/// and a camera that moves needs a new registration, which [`Drift::Lost`] asks for (see
+/// [`DriftParams::lost_drop`]; the recogniser does it). A placement from
 /// the user's corners ([`RegistrationParams::corners`]) has no score to fall from and is
 /// never moved.
 pub struct KeyboardDrift {
@@ -973,8 +992,23 @@ pub struct KeyboardDrift {
     /// Current placement: (score when found, angle, plane a, plane b).
     placement: (f64, f64, f64, f64),
     pending: Option<((f64, f64, f64, f64), usize)>,
+    /// Checks in a row that found the keyboard lost.
+    lost: usize,
     since: usize,
     moves: usize,
+}
+
+/// Frames after a check that found the keyboard lost until the next one.
+const LOST_RECHECK_FRAMES: usize = 3;
+
+/// What a check of [`KeyboardDrift::update`] found.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Drift {
+    /// The keyboard slid: its new pose.
+    Moved(KeyboardPose),
+    /// Nothing within the search's reach looks like the keyboard any more (see
+    /// [`DriftParams::lost_drop`]): it must be registered again.
+    Lost,
 }
 
 impl KeyboardDrift {
@@ -1023,6 +1057,7 @@ impl KeyboardDrift {
             printed,
             placement: (reg.pose.score, theta, a, bb),
             pending: None,
+            lost: 0,
             since: 0,
             moves: 0,
         })
@@ -1046,13 +1081,14 @@ impl KeyboardDrift {
     }
 
     /// Counts a frame and, when a check is due, searches `left` (the rectified left view's
-    /// rows from `y0` on) for the keyboard. Returns the new pose when the keyboard moved.
+    /// rows from `y0` on) for the keyboard. Returns what it found when the keyboard moved or
+    /// was lost.
     pub fn update(
         &mut self,
         left: &ImageView<'_, Rgb8>,
         y0: usize,
         geometry: &StereoGeometry,
-    ) -> Option<KeyboardPose> {
+    ) -> Option<Drift> {
         self.since += 1;
         if self.since < self.params.interval_frames {
             return None;
@@ -1088,6 +1124,7 @@ impl KeyboardDrift {
         // looks as it did where it is.
         if !(here.is_finite() && here <= self.placement.0 - p.min_drop) {
             self.pending = None;
+            self.lost = 0;
             return None;
         }
         let mid = fine.half();
@@ -1106,12 +1143,22 @@ impl KeyboardDrift {
         let moved = |q: &(f64, f64, f64, f64), r: &(f64, f64, f64, f64)| {
             (q.2 - r.2).hypot(q.3 - r.3) + self.half_extent * (q.1 - r.1).abs()
         };
-        if moved(&c, &self.placement) < p.min_move_mm {
-            self.pending = None;
-            return None;
-        }
         let c = refine(&fine, &self.templates[1], c, 0.125f64.to_radians(), 0.7);
         let c = refine(&fine, &self.templates[1], c, 0.03f64.to_radians(), 0.25);
+        // Nothing near scores like the keyboard did: it is elsewhere, or seen from elsewhere.
+        let floor = self.placement.0 - p.lost_drop;
+        if here < floor && !(c.0 >= floor) {
+            self.pending = None;
+            self.lost += 1;
+            if self.lost >= p.confirmations {
+                self.lost = 0;
+                return Some(Drift::Lost);
+            }
+            // Typing is blind while the pose is wrong: confirm within a few frames.
+            self.since = p.interval_frames.saturating_sub(LOST_RECHECK_FRAMES);
+            return None;
+        }
+        self.lost = 0;
         if !(c.0 >= here + p.min_gain) || moved(&c, &self.placement) < p.min_move_mm {
             self.pending = None;
             return None;
@@ -1127,7 +1174,7 @@ impl KeyboardDrift {
         self.pending = None;
         self.placement = c;
         self.moves += 1;
-        Some(self.pose())
+        Some(Drift::Moved(self.pose()))
     }
 }
 
@@ -1140,7 +1187,7 @@ mod tests {
     #[test]
     fn drift_parameters_are_validated() {
         assert!(DriftParams::default().validate().is_ok());
-        let cases: [(&str, DriftParams); 6] = [
+        let cases: [(&str, DriftParams); 7] = [
             (
                 "interval_frames",
                 DriftParams {
@@ -1180,6 +1227,13 @@ mod tests {
                 "min_drop",
                 DriftParams {
                     min_drop: 1.0,
+                    ..DriftParams::default()
+                },
+            ),
+            (
+                "lost_drop",
+                DriftParams {
+                    lost_drop: 0.04,
                     ..DriftParams::default()
                 },
             ),

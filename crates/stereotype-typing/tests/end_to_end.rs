@@ -37,10 +37,15 @@ fn run_clip(scenario: &str, seconds: f64) -> Run {
 
 /// Renders `seconds` of a built-in scenario into a temporary recording folder.
 fn render(scenario: &str, seconds: f64) -> tempfile::TempDir {
-    let dir = tempfile::tempdir().unwrap();
     let mut sc = Scenario::builtin(scenario).unwrap();
     sc.seconds = seconds;
-    let sim = Simulator::new(&sc, None).unwrap();
+    render_scenario(&sc)
+}
+
+/// Renders a scenario into a temporary recording folder.
+fn render_scenario(sc: &Scenario) -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = Simulator::new(sc, None).unwrap();
     recording::write(&sim, dir.path(), &WriteOptions::default(), &mut |_, _| {}).unwrap();
     dir
 }
@@ -49,6 +54,46 @@ fn render(scenario: &str, seconds: f64) -> tempfile::TempDir {
 fn recognise(dir: &std::path::Path, params: RecognizerParams) -> (Run, Vec<KeyEvent>) {
     let (run, events, _) = recognise_shifted(dir, params, None);
     (run, events)
+}
+
+/// The true keyboard pose of the recording in `dir` (rotation, translation: truth.json is in
+/// the unrectified left camera) and the rig's left rectifying rotation.
+fn true_pose(
+    dir: &std::path::Path,
+    rig: &stereotype_calib::Rig,
+) -> (Matrix3<f64>, Vector3<f64>, Matrix3<f64>) {
+    let t: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap()).unwrap();
+    let k = &t["keyboard"]["cam_from_keyboard"];
+    let r = Matrix3::from_fn(|i, j| k["R"][i][j].as_f64().unwrap());
+    let tt = Vector3::from_fn(|i, _| k["t_mm"][i].as_f64().unwrap());
+    (r, tt, rig.rectification.unwrap().r1)
+}
+
+/// Largest distance (mm) of a layout corner, where `rec` has the keyboard now, from where the
+/// recording in `dir` has it.
+fn corner_error(
+    dir: &std::path::Path,
+    rig: &stereotype_calib::Rig,
+    layout: &stereotype_layout::Layout,
+    rec: &Recognizer,
+) -> f64 {
+    let (r, tt, r1) = true_pose(dir, rig);
+    let pose = rec.registration().unwrap().pose;
+    let b = layout.bounds();
+    [
+        (b.u, b.v),
+        (b.u + b.w, b.v),
+        (b.u, b.v + b.h),
+        (b.u + b.w, b.v + b.h),
+    ]
+    .iter()
+    .map(|&(u, v)| {
+        let ours = pose.to_camera(u, v, 0.0).coords;
+        let true_p = r1 * (r * Vector3::new(u, v, 0.0) + tt);
+        (ours - true_p).norm()
+    })
+    .fold(0.0, f64::max)
 }
 
 /// Moves an image `dx` pixels to the right (the columns uncovered repeat the first one).
@@ -91,28 +136,10 @@ fn recognise_shifted(
     let truth = Truth::read(dir.join("truth.json")).unwrap();
     let score = score(&events, text.text(), &truth, 80.0);
 
-    // Registration against the true pose (truth.json is in the unrectified left camera).
-    let t: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap()).unwrap();
-    let k = &t["keyboard"]["cam_from_keyboard"];
-    let r = Matrix3::from_fn(|i, j| k["R"][i][j].as_f64().unwrap());
-    let tt = Vector3::from_fn(|i, _| k["t_mm"][i].as_f64().unwrap());
-    let r1 = rig.rectification.unwrap().r1;
+    let corner_error_mm = corner_error(dir, &rig, &layout, &rec);
+    let (r, tt, r1) = true_pose(dir, &rig);
     let pose = rec.registration().unwrap().pose;
     let b = layout.bounds();
-    let corner_error_mm = [
-        (b.u, b.v),
-        (b.u + b.w, b.v),
-        (b.u, b.v + b.h),
-        (b.u + b.w, b.v + b.h),
-    ]
-    .iter()
-    .map(|&(u, v)| {
-        let ours = pose.to_camera(u, v, 0.0).coords;
-        let true_p = r1 * (r * Vector3::new(u, v, 0.0) + tt);
-        (ours - true_p).norm()
-    })
-    .fold(0.0, f64::max);
     // The centre, against the true one moved by the image shift: `dx` pixels at the centre's
     // depth is `dx·Z/f` mm along the camera's x axis.
     let (cu, cv) = (b.u + b.w / 2.0, b.v + b.h / 2.0);
@@ -253,4 +280,101 @@ fn noisy_light_is_smoothed() {
         off.text,
         auto.truth
     );
+}
+
+/// The camera moves between two frames: `quickstart` for 1.5 s (typing "The "), then the rig
+/// 30 mm nearer the keyboard, turned 4° about the vertical and 3° steeper (the same rig, so
+/// the same rig.yaml), typing "jumps". After the move the placement's score falls from 0.40
+/// to below 0 and nothing within the drift search's reach scores like the keyboard; two
+/// checks (the second 3 frames after the first) call it lost, and the next frame registers it
+/// again. Measured: registered again 19 frames after the move, the layout's corners then
+/// 1.2 mm from the moved keyboard's, and "jumps" typed whole (CER 0; the `j`, pressed while
+/// the pose was still the old one, typed 11 frames late, so it scores as a miss and a false
+/// press: F1 0.8). With the keyboard held fixed, the old pose types nothing after the move.
+/// The assertions: one re-registration within 30 frames, corners within 2 mm (as the first
+/// registration's), at least four of the five presses typed right and at most one character
+/// wrong; with the pose held, at most one press typed right.
+#[test]
+fn a_camera_that_moves_is_registered_again() {
+    let mut first = Scenario::builtin("quickstart").unwrap();
+    first.seconds = 1.5;
+    let mut second = first.clone();
+    second.seed = 5;
+    second.rig.distance_mm -= 30.0;
+    second.rig.yaw_deg = 4.0;
+    second.rig.tilt_deg += 3.0;
+    second.typist.text = "jumps over".into();
+    second.typist.start_delay_s = 0.2;
+    let (a, b) = (render_scenario(&first), render_scenario(&second));
+    assert_eq!(
+        std::fs::read(a.path().join("rig.yaml")).unwrap(),
+        std::fs::read(b.path().join("rig.yaml")).unwrap()
+    );
+    let run = |params: RecognizerParams| {
+        let rig = stereotype_calib::read_rig(a.path().join("rig.yaml")).unwrap();
+        let layout = stereotype_layout::Layout::load(a.path().join("layout.json")).unwrap();
+        let mut rec = Recognizer::new(
+            &rig,
+            stereotype_core::Size::new(640, 480),
+            layout.clone(),
+            params,
+        )
+        .unwrap();
+        let mut frame = StereoFrame::default();
+        let mut after = Vec::new();
+        let (mut frames, mut t0) = (0, 0);
+        let mut registered_at = None;
+        for (part, dir) in [a.path(), b.path()].into_iter().enumerate() {
+            let mut src = RecordingSource::open(dir).unwrap();
+            let start = (frames, t0);
+            while src.next_frame(&mut frame).unwrap() {
+                let (i, t) = (frame.index, frame.t_ns);
+                frame.index += start.0;
+                frame.t_ns += start.1;
+                let ev = rec.process(&frame).unwrap();
+                if part == 1 {
+                    // Back on the second clip's own clock, for its truth.
+                    after.extend(ev.iter().map(|e| {
+                        let mut e = e.clone();
+                        e.frame = i;
+                        e.t_ms = t as f64 / 1e6;
+                        e
+                    }));
+                    if rec.keyboard_registrations() == 2 && registered_at.is_none() {
+                        registered_at = Some(i);
+                    }
+                }
+                frames = frame.index + 1;
+                t0 = frame.t_ns + 16_666_667;
+            }
+        }
+        let mut text = TextBuilder::default();
+        for e in after.iter().filter(|e| e.frame > 0) {
+            text.apply(e, &layout);
+        }
+        let truth = Truth::read(b.path().join("truth.json")).unwrap();
+        let s = score(&after, text.text(), &truth, 80.0);
+        let corners = corner_error(b.path(), &rig, &layout, &rec);
+        (
+            s,
+            text.text().to_string(),
+            rec.keyboard_registrations(),
+            registered_at,
+            corners,
+        )
+    };
+    let (s, text, n, at, err) = run(RecognizerParams::default());
+    assert_eq!(n, 2, "registrations; typed {text:?}");
+    assert!(at.is_some_and(|f| f <= 30), "registered again at {at:?}");
+    assert!(err < 2.0, "corners {err} mm from the moved keyboard");
+    let right = (s.matched as f64 * s.key_accuracy).round() as usize;
+    assert!(right + 1 >= s.truth && s.cer <= 0.2, "{s:?} typed {text:?}");
+    let held = RecognizerParams {
+        drift: None,
+        ..RecognizerParams::default()
+    };
+    let (s, text, n, _, _) = run(held);
+    assert_eq!(n, 1);
+    let right = (s.matched as f64 * s.key_accuracy).round() as usize;
+    assert!(right <= 1, "{s:?} typed {text:?} with the pose held");
 }

@@ -271,6 +271,9 @@ pub struct Outcome {
     pub press: Option<stereotype_typing::press::PressParams>,
     /// Times the keyboard was found moved on the desk and followed.
     pub keyboard_moves: usize,
+    /// Times the keyboard was lost (the camera moved, or the keyboard jumped) and registered
+    /// again.
+    pub keyboard_reregistrations: usize,
 }
 
 /// Called after every frame with the recogniser, the frame and its new events.
@@ -431,6 +434,7 @@ pub fn run_recognizer(
         last_overlay,
         press: rec.press_params().copied(),
         keyboard_moves: rec.keyboard_moves(),
+        keyboard_reregistrations: rec.keyboard_registrations().saturating_sub(1),
     })
 }
 
@@ -668,7 +672,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         .filter(|e| e.kind == EventKind::Press)
         .count();
     eprintln!(
-        "{} frames, {} key presses, recogniser {:.1} fps ({:.1} s in total){}",
+        "{} frames, {} key presses, recogniser {:.1} fps ({:.1} s in total){}{}",
         out.frames,
         presses,
         out.frames as f64 / out.recognizer_s.max(1e-9),
@@ -676,6 +680,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         match out.keyboard_moves {
             0 => String::new(),
             n => format!("; the keyboard moved on the desk and was followed {n} times"),
+        },
+        match out.keyboard_reregistrations {
+            0 => String::new(),
+            n => format!(
+                "; the keyboard was lost from view (the camera or the keyboard moved) and \
+                 registered again {n} times"
+            ),
         }
     );
     if a.events.as_ref().is_none_or(|p| p.as_os_str() != "-") {
