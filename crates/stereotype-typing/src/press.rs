@@ -57,7 +57,12 @@ pub enum KeyboardKind {
         contact_mm: f64,
         /// Height above which a tap ends (mm); larger than `contact_mm`.
         release_mm: f64,
-        /// Smallest mean downward speed over the last `tap_window_ms` for a tap (mm/s).
+        /// Smallest mean downward speed over the last `tap_window_ms` for a tap (mm/s). The
+        /// speed with which the pad reached the paper (the first sample below `contact_mm`)
+        /// counts for as long as it stays there, since a pad stops dead on paper, and that
+        /// speed is taken from the sample before when the finger was lost for longer than the
+        /// window (up to 200 ms): printed-keyboard-s65's thumb went unseen for the seven
+        /// frames it took to come down onto Space.
         min_tap_speed_mm_s: f64,
         /// Window for the tap speed (ms).
         tap_window_ms: f64,
@@ -624,6 +629,11 @@ struct FingerState {
     /// Whether a [`ThumbPress`] may fire: cleared by any press, set again once the median
     /// rises above `level_mm + stroke_mm / 2`.
     thumb_armed: bool,
+    /// Printed keyboards: whether the newest sample lies below the contact height, and the
+    /// downward speed with which the run of such samples began (mm/s; see
+    /// [`FingerState::entry_speed`]).
+    touching: bool,
+    tap_speed: f64,
 }
 
 /// The median of three values.
@@ -633,6 +643,10 @@ fn median3(a: f64, b: f64, c: f64) -> f64 {
 
 /// Less than any frame interval (ms): a window that ends this far after a sample leaves it out.
 const SAME_SAMPLE_MS: f64 = 1.0;
+
+/// Longest gap before a printed keyboard's contact across which the tap speed is still
+/// measured (ms; 12 frames at 60 fps): a finger lost between two views while it comes down.
+const MAX_TAP_GAP_MS: f64 = 200.0;
 
 /// Samples a finger must sit still for its rest level to be taken (0.33 s at 60 fps).
 const REST_SAMPLES: usize = 20;
@@ -716,6 +730,21 @@ impl FingerState {
             0.0
         } else {
             (h0 - h1) / (t1 - t0) * 1000.0
+        }
+    }
+    /// Mean downward speed into the newest sample (mm/s): over `window_ms`, or from the
+    /// sample before the newest when that is older (the finger was not seen for a while)
+    /// but at most [`MAX_TAP_GAP_MS`] old; 0 without such a sample.
+    fn entry_speed(&self, window_ms: f64) -> f64 {
+        match self.history[..self.len] {
+            [.., (t0, h0), (t1, h1)] if t1 - t0 > window_ms => {
+                if t1 - t0 <= MAX_TAP_GAP_MS {
+                    (h0 - h1) / (t1 - t0) * 1000.0
+                } else {
+                    0.0
+                }
+            }
+            _ => self.descent_speed(window_ms),
         }
     }
     /// Time from the sample before the newest to the newest (ms), at most 50 (a gap in the
@@ -1000,6 +1029,7 @@ impl PressDetector {
             st.below_ms = 0.0;
             st.landing_armed = false;
             st.thumb_armed = false;
+            st.touching = false;
         }
         st.last_pos = Some(s.pos_mm);
         st.push(t_ms, s.height_mm, s.pos_mm);
@@ -1019,6 +1049,20 @@ impl PressDetector {
             st.update_rest();
         }
         let h = s.height_mm;
+        if let KeyboardKind::Printed {
+            contact_mm,
+            tap_window_ms,
+            ..
+        } = p.keyboard
+        {
+            let touching = h < contact_mm;
+            st.tap_speed = match (touching, st.touching) {
+                (true, false) => st.entry_speed(tap_window_ms),
+                (true, true) => st.tap_speed,
+                (false, _) => 0.0,
+            };
+            st.touching = touching;
+        }
         if h < p.contact_mm {
             st.contact_pos.get_or_insert(s.pos_mm);
         } else if st.held.is_none() {
@@ -1098,7 +1142,9 @@ impl PressDetector {
                 tap_window_ms,
                 ..
             } => {
-                let v = st.descent_speed(tap_window_ms);
+                // A tap is judged where the pad reaches the paper: it stops dead there, so
+                // the speed a few samples on is the rest's, not the tap's.
+                let v = st.descent_speed(tap_window_ms).max(st.tap_speed);
                 let conf = if min_tap_speed_mm_s > 0.0 {
                     (v / (2.0 * min_tap_speed_mm_s)).clamp(0.0, 1.0)
                 } else {
@@ -2489,6 +2535,60 @@ mod tests {
         // A finger that settles slowly onto the paper (≈ 12 mm/s) does not type.
         let slow: Vec<f64> = (0..40).map(|i| (4.0 - 0.2 * i as f64).max(0.3)).collect();
         assert!(run(PressParams::printed(), &slow, "KeyA").is_empty());
+    }
+
+    /// printed-keyboard-s65's Space as read: the right thumb hovers at +10.6…+10.9 mm, is
+    /// lost between the views for the seven frames of its descent, and is seen again on the
+    /// paper (true 0 mm from frame 63 to 69).
+    const UNSEEN_TAP: [Option<f64>; 19] = [
+        Some(10.89),
+        Some(10.93),
+        Some(10.95),
+        Some(10.63),
+        None,
+        None,
+        None,
+        None,
+        None,
+        None,
+        None,
+        Some(0.07),
+        Some(-3.01),
+        Some(0.0),
+        Some(0.0),
+        Some(-0.17),
+        Some(0.22),
+        Some(-0.01),
+        Some(0.24),
+    ];
+
+    #[test]
+    fn a_tap_is_judged_where_the_pad_reaches_the_paper() {
+        // The tap's speed is the descent into the contact (10.6 mm in 133 ms across the
+        // gap, 80 mm/s), not the speed on the paper a few samples on: its second sample on
+        // the paper, which confirms it, has come down 0.07 mm in 33 ms.
+        let layout = Layout::builtin("ansi-104").unwrap();
+        let space = centre(&layout, "Space");
+        let thumb = Finger::new(Hand::Right, 1);
+        let track: Vec<_> = UNSEEN_TAP.iter().map(|h| h.map(|h| (h, space))).collect();
+        let ev = run_track(PressParams::printed(), thumb, &track);
+        let presses: Vec<_> = ev.iter().filter(|e| e.kind == EventKind::Press).collect();
+        assert_eq!(presses.len(), 1, "{ev:?}");
+        assert_eq!(presses[0].code, "Space");
+        // Lost for longer than a tap takes (as long as 200 ms), the finger's descent is not
+        // seen, and nothing is typed.
+        let mut long = track.clone();
+        for _ in 0..6 {
+            long.insert(5, None);
+        }
+        assert!(run_track(PressParams::printed(), thumb, &long).is_empty());
+        // Nor by a finger that settles onto the paper slowly across the same gap.
+        let slow: Vec<_> = track
+            .iter()
+            .enumerate()
+            .map(|(i, t)| t.map(|(h, q)| (if i < 4 { 0.9 + h / 10.0 } else { h }, q)))
+            .collect();
+        assert!(run_track(PressParams::printed(), thumb, &slow).is_empty());
     }
 
     #[test]
