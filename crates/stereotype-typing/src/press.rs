@@ -217,28 +217,35 @@ pub struct Landing {
 /// Two things look alike and are refused. A finger that uncurls back over its home key (the
 /// silhouette's top goes from the joint to the pad, 12–15 mm lower, without the finger going
 /// down) dwells where it sat still before: the dwell must lie `away_mm` from where the finger
-/// last sat still (where its rest level was taken); and it comes back from a key nearer the
-/// typist: a dwell that lies wholly above [`Landing::max_height_mm`] must not lie more than
+/// last sat still (where its rest level was taken), unless it has pressed since and dips
+/// below that rest (it came back to press that key); and it comes back from a key nearer
+/// the typist: a dwell that lies wholly above [`Landing::max_height_mm`] must not lie more than
 /// `back_mm` farther from the typist than the top of the descent (a curled finger presses
 /// toward the typist). A reach whose top slides along the finger while it comes down moves
 /// in the keyboard plane, and the part of its descent within `travel_mm` of the dwell is
-/// short. As every landing, it must go below the finger's rest level when that rest is low
-/// (at most [`Landing::max_height_mm`]); a rest above that is a hover, which a knuckle's
-/// dwell may match.
+/// short. A hover the finger settles into after an uncurl can still look like a landing
+/// once the window has let go of the higher readings, long after it came down: a landing
+/// must show within `late_ms` of its dwell lasting long enough. As every landing, it must go
+/// below the finger's rest level when that rest is low (at most [`Landing::max_height_mm`]);
+/// a rest above that is a hover, which a knuckle's dwell may match.
 ///
 /// Measured on 40 simulated clips (docs/bench/2026-12-13-typing.md), with the shoulder tips
 /// that keep such a finger tracked ([`crate::tips::TipParams::shoulder_mm`]): of the 25 `c`
 /// presses (the left middle finger, bottom row) 14 are found, against 1 before; with the
 /// descent counted near the dwell (the fourteenth session) two more are, and a numpad `5`
-/// reached from `2` is typed on time.
+/// reached from `2` is typed on time; with the exception to the away guard and `late_ms`
+/// (the fifteenth), a numpad `1` pressed again after a `4`, a printed home-row `k`, and no
+/// late hovers (two false presses fewer).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct KnuckleLanding {
     /// Descent within [`PressParams::stroke_window_ms`] (mm; default 12: a hover of 12 mm plus
-    /// the 4-mm travel, less the jitter). 7 on a printed keyboard ([`PressParams::printed`]),
+    /// the 4-mm travel, less the jitter). 6 on a printed keyboard ([`PressParams::printed`]),
     /// which has no travel and where the joint comes down by less than the pad as the finger
     /// curls (printed-keyboard-s65: from +24.4 mm over the hover to +16.2 on the paper, 8.2
-    /// mm for the pad's 12); measured on nine simulated printed clips, 8 → 7 types two more
-    /// `c` and no false press, 5 and 6 the same as 7 (docs/bench/2026-12-13-typing.md).
+    /// mm for the pad's 12); measured on nine simulated printed clips, 8 → 7 typed two more
+    /// `c` and no false press. 7 → 6 (with [`KnuckleLanding::late_ms`]) types a home-row `k`
+    /// that came down from +12.8 to +6.0 mm and two more `c` on 13 printed clips, and no
+    /// false press (docs/bench/2026-12-13-typing.md).
     pub stroke_mm: f64,
     /// Largest descent (mm; default 25): a joint over a hovering finger reads 25–28 mm, and a
     /// longer "descent" is a misread height (another surface matched) coming back.
@@ -253,8 +260,18 @@ pub struct KnuckleLanding {
     /// index finger came back from `1` to `4` over 7.2 mm and dwelt at +11…+13).
     pub back_mm: f64,
     /// Distance the dwell must keep from where the finger last sat still (mm; default 9.5,
-    /// half a key).
+    /// half a key), unless the finger has pressed a key since it sat there and the dwell
+    /// lies below that rest: it came back to press again (numpad: the index finger hovered
+    /// over `1`, pressed `4`, and came back down onto `1` to +8.3 mm under its hover at +12.1;
+    /// an uncurl comes down only to the hover).
     pub away_mm: f64,
+    /// Time after the dwell has lasted [`Landing::still_ms`] within which the landing must be
+    /// seen (ms; default 100). A finger comes down onto its key and the landing shows at
+    /// once; one that fires later, because the window has since let go of an earlier high
+    /// reading or the rest level moved, is a finger that sat down to hover (printed-keyboard-
+    /// s108: the middle finger uncurled back over `d` from `c` and "landed" 19 frames into
+    /// its hover, at +11.6 mm; dim-light-s32 typed a second `c` the same way).
+    pub late_ms: f64,
 }
 
 impl Default for KnuckleLanding {
@@ -266,6 +283,7 @@ impl Default for KnuckleLanding {
             travel_mm: 5.0,
             back_mm: 5.0,
             away_mm: 9.5,
+            late_ms: 100.0,
         }
     }
 }
@@ -358,7 +376,7 @@ impl PressParams {
             // `KnuckleLanding::stroke_mm`).
             landing: Some(Landing {
                 knuckle: Some(KnuckleLanding {
-                    stroke_mm: 7.0,
+                    stroke_mm: 6.0,
                     ..KnuckleLanding::default()
                 }),
                 ..Landing::default()
@@ -505,6 +523,9 @@ impl PressParams {
                 if !(k.away_mm >= 0.0 && k.away_mm < 100.0) {
                     return bad("knuckle away_mm", k.away_mm, "0 ≤ value < 100 mm");
                 }
+                if !(k.late_ms >= 0.0 && k.late_ms <= 1000.0) {
+                    return bad("knuckle late_ms", k.late_ms, "0 ≤ value ≤ 1000 ms");
+                }
             }
         }
         if !(self.lookup.max_distance_mm >= 0.0 && self.lookup.max_distance_mm.is_finite()) {
@@ -598,6 +619,8 @@ struct FingerState {
     pos_hist: [[f64; 2]; HISTORY],
     /// Where the finger sat when its rest level was last taken (mm).
     rest_pos: Option<[f64; 2]>,
+    /// Whether the finger has pressed a key since its rest level was last taken.
+    pressed_since_rest: bool,
     len: usize,
     missing: usize,
     contact_pos: Option<[f64; 2]>,
@@ -679,6 +702,7 @@ impl FingerState {
                 .iter()
                 .fold([0.0, 0.0], |a, q| [a[0] + q[0], a[1] + q[1]]);
             self.rest_pos = Some([sum[0] / n, sum[1] / n]);
+            self.pressed_since_rest = false;
             last.sort_by(f64::total_cmp);
             self.rest_h = Some(last[REST_SAMPLES / 2]);
         }
@@ -791,12 +815,14 @@ impl FingerState {
             .peak_where(window_ms, |d| d[0].hypot(d[1]) <= k.travel_mm)
             .map_or(f64::NEG_INFINITY, |(peak, _)| peak - h1);
         stroke >= k.stroke_mm
+            && self.still.2 <= l.still_ms + k.late_ms
             && stroke <= k.max_stroke_mm
             && self.still.1 <= k.max_height_mm
             && (below_rest || hovered)
-            && self
-                .rest_pos
-                .is_none_or(|q| (q[0] - pos[0]).hypot(q[1] - pos[1]) >= k.away_mm)
+            && ((self.pressed_since_rest && below_rest)
+                || self
+                    .rest_pos
+                    .is_none_or(|q| (q[0] - pos[0]).hypot(q[1] - pos[1]) >= k.away_mm))
             && (self.still.0 <= l.max_height_mm
                 || self
                     .peak_where(window_ms, |_| true)
@@ -1271,6 +1297,7 @@ impl PressDetector {
         };
         let st = &mut self.fingers[i];
         st.held = Some(held);
+        st.pressed_since_rest = true;
         st.below_ms = 0.0;
         st.landing_armed = false;
         st.thumb_armed = false;
@@ -1688,6 +1715,14 @@ mod tests {
 
     /// `finger` through `track` at 60 fps (built-in ANSI layout): each frame its height and
     /// position, or `None` where it was not seen.
+    /// The codes of the presses among `ev`.
+    fn press_codes(ev: &[KeyEvent]) -> Vec<String> {
+        ev.iter()
+            .filter(|e| e.kind == EventKind::Press)
+            .map(|e| e.code.clone())
+            .collect()
+    }
+
     fn run_track(
         params: PressParams,
         finger: Finger,
@@ -2265,6 +2300,11 @@ mod tests {
                 back_mm: f64::INFINITY,
                 ..k
             },
+            KnuckleLanding {
+                late_ms: f64::NAN,
+                ..k
+            },
+            KnuckleLanding { late_ms: -1.0, ..k },
         ] {
             assert!(with(bad).validate().is_err(), "{bad:?}");
         }
@@ -2589,6 +2629,207 @@ mod tests {
             .map(|(i, t)| t.map(|(h, q)| (if i < 4 { 0.9 + h / 10.0 } else { h }, q)))
             .collect();
         assert!(run_track(PressParams::printed(), thumb, &slow).is_empty());
+    }
+
+    /// printed-keyboard's right middle finger as read, frames 98–165: it hovers over its home
+    /// key `k` at +10.4 mm (where its rest is taken), presses `i` (−4.5), comes back over `k`
+    /// at +12.8 and presses it seen at its knuckle, coming down to +6.0…+8.3 (true 0 mm,
+    /// frames 153–159).
+    const PRINTED_HOME_K: [(f64, [f64; 2]); 68] = [
+        (9.25, [174.66, 47.21]),
+        (10.56, [175.47, 46.32]),
+        (9.74, [175.45, 46.22]),
+        (10.15, [175.25, 44.79]),
+        (10.77, [174.48, 41.21]),
+        (11.23, [173.83, 37.35]),
+        (10.67, [173.28, 34.8]),
+        (10.17, [173.6, 34.8]),
+        (10.02, [173.62, 34.88]),
+        (10.25, [173.58, 34.76]),
+        (10.27, [173.57, 34.74]),
+        (10.4, [174.38, 34.66]),
+        (9.93, [173.63, 34.98]),
+        (10.19, [173.59, 34.81]),
+        (10.49, [173.53, 34.6]),
+        (10.48, [174.36, 34.61]),
+        (10.25, [173.57, 34.77]),
+        (10.38, [173.55, 34.65]),
+        (10.45, [173.54, 34.66]),
+        (10.71, [173.86, 35.17]),
+        (10.88, [174.18, 37.34]),
+        (11.5, [175.5, 40.17]),
+        (11.38, [174.9, 42.94]),
+        (10.08, [175.43, 45.38]),
+        (10.35, [174.6, 43.97]),
+        (9.6, [174.05, 39.75]),
+        (9.05, [171.17, 33.93]),
+        (9.31, [169.97, 29.0]),
+        (8.56, [169.34, 26.79]),
+        (9.51, [168.8, 25.77]),
+        (7.11, [168.66, 25.36]),
+        (2.26, [168.94, 25.16]),
+        (-4.45, [168.78, 25.66]),
+        (-0.51, [168.91, 25.77]),
+        (0.0, [168.87, 25.7]),
+        (0.05, [169.02, 25.73]),
+        (-0.11, [168.93, 25.76]),
+        (0.34, [168.84, 25.37]),
+        (0.32, [168.92, 25.51]),
+        (0.1, [169.01, 25.66]),
+        (0.14, [168.85, 25.52]),
+        (0.64, [168.81, 25.47]),
+        (5.12, [168.1, 25.62]),
+        (10.53, [168.79, 25.44]),
+        (11.43, [168.85, 26.21]),
+        (12.04, [169.92, 27.5]),
+        (11.58, [169.42, 31.35]),
+        (12.12, [170.47, 35.38]),
+        (12.32, [170.76, 39.93]),
+        (12.54, [172.9, 43.68]),
+        (12.78, [173.7, 46.58]),
+        (13.12, [173.72, 47.5]),
+        (11.11, [173.86, 47.34]),
+        (8.33, [173.04, 45.95]),
+        (6.67, [173.55, 44.03]),
+        (6.46, [174.24, 43.92]),
+        (6.35, [174.26, 44.03]),
+        (6.05, [173.13, 44.25]),
+        (6.23, [174.28, 44.15]),
+        (7.07, [174.13, 43.55]),
+        (7.89, [173.98, 43.0]),
+        (7.96, [173.4, 43.12]),
+        (10.11, [173.38, 45.05]),
+        (14.4, [173.42, 45.82]),
+        (13.96, [173.56, 46.82]),
+        (13.96, [173.89, 46.59]),
+        (12.65, [173.85, 46.76]),
+        (13.33, [173.68, 46.04]),
+    ];
+
+    #[test]
+    fn a_finger_comes_back_to_press_the_key_it_rested_on() {
+        // The `k` lands where the finger last sat still, within 9.5 mm of its rest, which is
+        // what an uncurl over the home key does too; but the finger has pressed `i` since it
+        // rested there and its dwell lies below that rest, so it came back to press. Its
+        // knuckle comes down 6.8 mm: the printed keyboard's 6, not 7.
+        let finger = Finger::new(Hand::Right, 3);
+        let track: Vec<_> = PRINTED_HOME_K.iter().map(|&s| Some(s)).collect();
+        let codes =
+            |params: PressParams| press_codes(&run_track_on("printable", params, finger, &track));
+        assert_eq!(codes(PressParams::printed()), ["KeyI", "KeyK"]);
+        let with = |k: KnuckleLanding| {
+            let mut p = PressParams::printed();
+            p.landing = p.landing.map(|l| Landing {
+                knuckle: Some(k),
+                ..l
+            });
+            p
+        };
+        let k = PressParams::printed().landing.unwrap().knuckle.unwrap();
+        assert_eq!(
+            codes(with(KnuckleLanding {
+                stroke_mm: 7.0,
+                ..k
+            })),
+            ["KeyI"]
+        );
+        // Read 4.2 mm higher from the release of `i` on, the same descent dwells above the
+        // rest (+10.4): a hover, held off by the away guard.
+        let hover: Vec<_> = PRINTED_HOME_K
+            .iter()
+            .enumerate()
+            .map(|(i, &(h, q))| Some((if i >= 43 { h + 4.2 } else { h }, q)))
+            .collect();
+        assert_eq!(
+            press_codes(&run_track_on(
+                "printable",
+                PressParams::printed(),
+                finger,
+                &hover
+            )),
+            ["KeyI"]
+        );
+        let no_away = with(KnuckleLanding { away_mm: 0.0, ..k });
+        assert_eq!(
+            press_codes(&run_track_on("printable", no_away, finger, &hover)),
+            ["KeyI", "KeyK"]
+        );
+    }
+
+    /// printed-keyboard-s108's left middle finger as read, frames 126–175: it curls from `d`
+    /// to `c` (a knuckle landing at +14.9 mm, true 0 from frame 137), then uncurls back over
+    /// `d` and hovers there at +11.6 (true +12).
+    const UNCURL_TO_HOVER: [Option<(f64, [f64; 2])>; 50] = [
+        Some((11.83, [81.28, 47.04])),
+        Some((11.81, [81.22, 47.16])),
+        Some((12.46, [81.74, 48.21])),
+        Some((18.03, [83.91, 47.75])),
+        Some((24.01, [87.05, 48.71])),
+        None,
+        Some((23.94, [91.54, 56.95])),
+        Some((23.38, [92.19, 58.16])),
+        None,
+        Some((19.03, [93.19, 55.96])),
+        Some((16.22, [93.56, 54.57])),
+        Some((15.45, [93.6, 54.3])),
+        Some((14.92, [93.57, 54.62])),
+        Some((14.82, [93.57, 54.63])),
+        Some((14.9, [93.57, 54.6])),
+        Some((14.85, [93.57, 54.59])),
+        Some((17.01, [93.34, 54.5])),
+        None,
+        Some((23.47, [91.76, 57.79])),
+        Some((24.16, [92.05, 57.15])),
+        None,
+        None,
+        Some((22.22, [86.72, 48.61])),
+        Some((17.68, [83.87, 47.74])),
+        Some((13.39, [82.44, 47.33])),
+        Some((11.6, [81.3, 46.86])),
+        Some((11.92, [81.12, 46.63])),
+        Some((11.87, [81.28, 46.67])),
+        Some((11.87, [81.07, 46.77])),
+        None,
+        Some((11.85, [81.12, 46.8])),
+        Some((11.79, [81.12, 46.8])),
+        Some((11.74, [81.12, 46.82])),
+        Some((11.77, [81.24, 46.82])),
+        Some((11.6, [81.1, 47.03])),
+        None,
+        Some((11.72, [81.12, 46.89])),
+        Some((11.67, [81.12, 46.87])),
+        Some((11.58, [81.03, 47.09])),
+        Some((11.59, [81.18, 46.95])),
+        Some((11.58, [81.15, 46.98])),
+        Some((11.58, [81.11, 47.04])),
+        Some((11.45, [81.03, 47.08])),
+        Some((11.58, [81.07, 47.02])),
+        Some((11.57, [81.01, 47.02])),
+        Some((11.53, [81.11, 47.02])),
+        Some((11.55, [81.22, 46.98])),
+        Some((11.55, [81.11, 47.13])),
+        Some((11.47, [81.11, 47.06])),
+        Some((11.5, [81.27, 47.01])),
+    ];
+
+    #[test]
+    fn a_landing_shows_when_the_finger_comes_down_not_later() {
+        let finger = Finger::new(Hand::Left, 3);
+        let codes = |params: PressParams| {
+            press_codes(&run_track_on("printable", params, finger, &UNCURL_TO_HOVER))
+        };
+        assert_eq!(codes(PressParams::printed()), ["KeyC"]);
+        // Without the limit the hover over `d` "lands" 19 frames into its dwell, once the
+        // window has let go of the readings above +17.7 mm.
+        let mut late = PressParams::printed();
+        late.landing = late.landing.map(|l| Landing {
+            knuckle: l.knuckle.map(|k| KnuckleLanding {
+                late_ms: 1000.0,
+                ..k
+            }),
+            ..l
+        });
+        assert_eq!(codes(late), ["KeyC", "KeyD"]);
     }
 
     #[test]
