@@ -262,7 +262,7 @@ pub struct KnuckleLanding {
     /// Distance the dwell must keep from where the finger last sat still (mm; default 9.5,
     /// half a key), unless the finger has pressed a key since it sat there and the dwell
     /// lies below that rest: it came back to press again (numpad: the index finger hovered
-    /// over `1`, pressed `4`, and came back down onto `1` to +8.3 mm under its hover at +12.1;
+    /// over `1`, pressed `4`, and came back down onto `1` to +8.3 mm under its hover at +10.1;
     /// an uncurl comes down only to the hover).
     pub away_mm: f64,
     /// Time after the dwell has lasted [`Landing::still_ms`] within which the landing must be
@@ -1715,6 +1715,14 @@ mod tests {
 
     /// `finger` through `track` at 60 fps (built-in ANSI layout): each frame its height and
     /// position, or `None` where it was not seen.
+    /// The frames and codes of the presses among `ev`.
+    fn presses_at(ev: &[KeyEvent]) -> Vec<(usize, String)> {
+        ev.iter()
+            .filter(|e| e.kind == EventKind::Press)
+            .map(|e| (e.frame, e.code.clone()))
+            .collect()
+    }
+
     /// The codes of the presses among `ev`.
     fn press_codes(ev: &[KeyEvent]) -> Vec<String> {
         ev.iter()
@@ -1768,13 +1776,7 @@ mod tests {
             track.push(Some((h, far)));
         }
         let finger = Finger::new(Hand::Right, 4);
-        let presses = |p: PressParams| -> Vec<(usize, String)> {
-            run_track(p, finger, &track)
-                .iter()
-                .filter(|e| e.kind == EventKind::Press)
-                .map(|e| (e.frame, e.code.clone()))
-                .collect()
-        };
+        let presses = |p: PressParams| presses_at(&run_track(p, finger, &track));
         let ev = presses(PressParams::default());
         assert_eq!(ev.len(), 2, "{ev:?}");
         assert!(ev[0].0 < 10 && ev[1].0 > 16, "{ev:?}");
@@ -1859,12 +1861,7 @@ mod tests {
     #[test]
     fn a_curled_finger_pressing_with_its_knuckle_is_a_press() {
         let l3 = Finger::new(Hand::Left, 3);
-        let presses = |ev: &[KeyEvent]| {
-            ev.iter()
-                .filter(|e| e.kind == EventKind::Press)
-                .map(|e| (e.frame, e.code.clone()))
-                .collect::<Vec<_>>()
-        };
+        let presses = presses_at;
         let ev = run_track(PressParams::default(), l3, CURLED_C);
         // Still from frame 140 of the clip (index 33) on: 30 ms later, index 35 (frame 142),
         // the true press's fourth frame; released when the joint rises 2.5 mm above the
@@ -2018,12 +2015,7 @@ mod tests {
 
     #[test]
     fn a_knuckle_landing_counts_the_descent_made_over_the_key() {
-        let presses = |ev: &[KeyEvent]| {
-            ev.iter()
-                .filter(|e| e.kind == EventKind::Press)
-                .map(|e| (e.frame, e.code.clone()))
-                .collect::<Vec<_>>()
-        };
+        let presses = presses_at;
         let l3 = Finger::new(Hand::Left, 3);
         // Its highest point (+26.4, the median about the lift) lies 9 mm from the dwell, but
         // within 5 mm of it the finger came down from +24.8 to +11.5: 13.3 mm, a press,
@@ -2203,13 +2195,7 @@ mod tests {
     #[test]
     fn a_settled_finger_has_spent_its_descent() {
         let l3 = Finger::new(Hand::Left, 3);
-        let presses = |p: PressParams| {
-            run_track(p, l3, SAGGING_REST)
-                .iter()
-                .filter(|e| e.kind == EventKind::Press)
-                .map(|e| (e.frame, e.code.clone()))
-                .collect::<Vec<_>>()
-        };
+        let presses = |p: PressParams| presses_at(&run_track(p, l3, SAGGING_REST));
         assert_eq!(presses(PressParams::default()), [(8, "KeyE".to_string())]);
         // Counted from the +7-mm lift 18 frames before, the sag is a 3.5-mm stroke.
         let unsettled = PressParams {

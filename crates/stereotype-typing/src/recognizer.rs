@@ -377,13 +377,7 @@ impl Recognizer {
             return self.register_again(frame);
         }
         if self.registration.is_none() {
-            let reg = register_keyboard(
-                &self.left.view(),
-                &self.right.view(),
-                self.rectifier.geometry(),
-                &self.layout,
-                &self.params.registration,
-            )?;
+            let reg = self.register()?;
             self.registrations = 1;
             let press = match self.params.press {
                 Some(p) => p,
@@ -471,6 +465,17 @@ impl Recognizer {
         Ok(&self.events)
     }
 
+    /// Registers the keyboard on the rectified views of this frame.
+    fn register(&self) -> Result<Registration, TypingError> {
+        register_keyboard(
+            &self.left.view(),
+            &self.right.view(),
+            self.rectifier.geometry(),
+            &self.layout,
+            &self.params.registration,
+        )
+    }
+
     /// Registers the keyboard again on this frame (rectified whole) after it was lost. A new
     /// placement is taken when it scores at least as well as the lost one did when it was
     /// found, less [`DriftParams::lost_drop`] (a keyboard, not the best of a desk); else, or
@@ -482,15 +487,10 @@ impl Recognizer {
             return Ok(&self.events);
         };
         let lost_drop = self.params.drift.map_or(0.0, |d| d.lost_drop);
-        let found = register_keyboard(
-            &self.left.view(),
-            &self.right.view(),
-            self.rectifier.geometry(),
-            &self.layout,
-            &self.params.registration,
-        )
-        .ok()
-        .filter(|r| r.pose.printed == old.printed && r.pose.score >= old.score - lost_drop);
+        let found = self
+            .register()
+            .ok()
+            .filter(|r| r.pose.printed == old.printed && r.pose.score >= old.score - lost_drop);
         let pose = match (found, self.params.drift) {
             (Some(reg), Some(d)) => {
                 self.moves_before += self.drift.as_ref().map_or(0, KeyboardDrift::moves);
