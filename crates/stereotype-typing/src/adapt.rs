@@ -13,6 +13,8 @@
 //! sits on the key tops and never strokes, so its floor stays unknown and its rest is not
 //! mistaken for the bottom of a press.
 
+use stereotype_layout::Finger;
+
 use crate::TypingError;
 
 /// Parameters of [`HeightReference`].
@@ -20,6 +22,12 @@ use crate::TypingError;
 pub struct AdaptParams {
     /// Measured height minus pad height before a finger's floor is known (mm; default 4).
     pub default_offset_mm: f64,
+    /// The same for a thumb (mm; default 4, as the fingers). A thumb lies along the keys and
+    /// the top of its silhouette is its tip, not a knuckle: with the patch split of
+    /// [`crate::tips::TipParams::occlusion_ratio`] the right thumb reads 1–3 mm above its pad
+    /// on the simulated scenarios, and 4 mm less makes a resting thumb a key at the bottom of
+    /// its travel; use 0 with that split.
+    pub thumb_offset_mm: f64,
     /// How fast the floor rises when nothing goes lower (mm/s; default 0.5).
     pub rise_mm_s: f64,
     /// Lowest measured height accepted as a floor (mm; default −15).
@@ -35,6 +43,7 @@ impl Default for AdaptParams {
     fn default() -> Self {
         Self {
             default_offset_mm: 4.0,
+            thumb_offset_mm: 4.0,
             rise_mm_s: 0.5,
             min_floor_mm: -15.0,
             learn_stroke_mm: 6.0,
@@ -53,6 +62,13 @@ impl AdaptParams {
             return Err(TypingError::InvalidParam {
                 name: "default_offset_mm",
                 got: self.default_offset_mm.to_string(),
+                expected: "|value| < 50 mm",
+            });
+        }
+        if !(self.thumb_offset_mm.is_finite() && self.thumb_offset_mm.abs() < 50.0) {
+            return Err(TypingError::InvalidParam {
+                name: "thumb_offset_mm",
+                got: self.thumb_offset_mm.to_string(),
                 expected: "|value| < 50 mm",
             });
         }
@@ -175,6 +191,7 @@ impl HeightReference {
             // Only a floor that lies below the default offset's prediction is trusted: before
             // the finger has pressed, its floor is just its lowest hover.
             Some(fl) if fl < p.default_offset_mm - self.travel_mm + 3.0 => h - fl - self.travel_mm,
+            _ if Finger::ALL[i].is_thumb() => h - p.thumb_offset_mm,
             _ => h - p.default_offset_mm,
         }
     }
@@ -202,6 +219,25 @@ mod tests {
         let last: Vec<_> = out.iter().filter(|o| o.0 == 2).collect();
         assert!((last[25].2 + 4.0).abs() < 0.1, "{:?}", last[25]);
         assert!((last[50].2 - 12.0).abs() < 0.5, "{:?}", last[50]);
+    }
+
+    /// Before a floor is known a thumb's pad is its measurement less the thumb's offset, a
+    /// finger's less the fingers' (Finger::ALL: 0 and 5 are the thumbs).
+    #[test]
+    fn thumbs_have_their_own_default_offset() {
+        let p = AdaptParams {
+            thumb_offset_mm: 1.5,
+            ..AdaptParams::default()
+        };
+        let mut r = HeightReference::new(p, 4.0).unwrap();
+        for (i, want) in [(0, 8.5), (5, 8.5), (1, 6.0), (9, 6.0)] {
+            assert_eq!(r.update(i, 0.0, 10.0), want, "finger {i}");
+        }
+        let bad = AdaptParams {
+            thumb_offset_mm: f64::NAN,
+            ..AdaptParams::default()
+        };
+        assert!(HeightReference::new(bad, 4.0).is_err());
     }
 
     /// A finger resting on the key tops, measured 2 mm low with ±0.8 mm jitter, never strokes:

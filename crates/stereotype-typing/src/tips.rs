@@ -10,7 +10,10 @@
 //! *frontier point*, the same surface point in both views (where the epipolar plane touches the
 //! fingertip). Its disparity comes from matching the silhouette patch around the tip along the
 //! row (SSD on the skin score, parabola sub-pixel) inside the band of disparities the keyboard
-//! plane allows. The fingertip is a sphere of radius `r` (measured from the silhouette width),
+//! plane allows. A neighbour nearer the camera (the hand beside a thumb) moves farther between
+//! the views than the tip and enters one side of the right view's window; with
+//! [`TipParams::occlusion_ratio`] set, when one half of the patch matches much worse than the
+//! other, the clean half alone gives the disparity. The fingertip is a sphere of radius `r` (measured from the silhouette width),
 //! so its centre is the frontier point moved by `r` against the epipolar plane's normal, and
 //! the pad is `r` below the centre.
 
@@ -52,6 +55,14 @@ pub struct TipParams {
     /// Whether the skin score is smoothed (3×3 box) before the contour and the tip disparity
     /// are taken from it (default: when the camera is noisy, see [`ScoreSmoothing::Auto`]).
     pub smoothing: ScoreSmoothing,
+    /// When the best SSD of one half of a tip's silhouette patch exceeds the other half's by
+    /// this factor, the cleaner half alone gives the disparity if it is the smaller: a
+    /// neighbour nearer the camera than the tip shifts farther between the views and enters
+    /// one side of the right view's window (module docs). Default `f64::INFINITY`: the whole
+    /// patch always. 3 (the best of 2, 3, 4 on the simulated clips) takes the right hand out of
+    /// the right thumb's match — its height error 5–8 → 1–3 mm — but the press rules were tuned
+    /// on the old readings and it types resting thumbs (docs/bench/2026-12-13-typing.md).
+    pub occlusion_ratio: f64,
 }
 
 /// When [`TipDetector`] smooths the skin score.
@@ -86,6 +97,7 @@ impl Default for TipParams {
             height_range_mm: [-30.0, 150.0],
             default_radius_mm: 7.5,
             smoothing: ScoreSmoothing::Auto { noise_above: 3.8 },
+            occlusion_ratio: f64::INFINITY,
         }
     }
 }
@@ -131,6 +143,13 @@ impl TipParams {
                 "default_radius_mm",
                 self.default_radius_mm,
                 "2 < value < 20 mm",
+            );
+        }
+        if !(self.occlusion_ratio >= 1.0) {
+            return bad(
+                "occlusion_ratio",
+                self.occlusion_ratio,
+                "a value ≥ 1 (infinite: never split the patch)",
             );
         }
         if let ScoreSmoothing::Auto { noise_above } = self.smoothing
@@ -368,6 +387,101 @@ fn contour_minima(
     }
 }
 
+/// The silhouette patch a tip's disparity is matched with (ROI pixels, inclusive): columns
+/// `x0..=x1` around the tip's column `cx`, rows `y0..=y1` from just above the tip down.
+#[derive(Clone, Copy, Debug)]
+struct Patch {
+    x0: isize,
+    x1: isize,
+    cx: isize,
+    y0: isize,
+    y1: isize,
+}
+
+/// The disparity (sub-pixel) that best matches `patch` of the left score image in the right
+/// one, searched over the integer disparities `d_range` (inclusive); `None` when the best is at
+/// either end of the range or the patch leaves the image.
+///
+/// The SSD is summed over each half of the patch (the tip's column in both) as well as over the
+/// whole. When one half's best cost is more than `occlusion_ratio` times the other's and the
+/// cleaner half reads a smaller disparity, that half alone decides: a neighbour nearer the
+/// camera than the tip (the hand beside a thumb, a raised finger) shifts farther between the
+/// views than the tip does and enters that side of the right view's window, which pulls the
+/// whole patch's match toward the neighbour's (larger) disparity — the right thumb on the space
+/// bar, beside the right hand's index finger, read 5–8 mm high on every simulated scenario with
+/// keys, 1–3 mm with the split (docs/bench/2026-12-13-typing.md).
+fn patch_disparity(
+    left: &Image<u8>,
+    right: &Image<u8>,
+    patch: Patch,
+    d_range: (isize, isize),
+    occlusion_ratio: f64,
+) -> Option<f64> {
+    let Patch { x0, x1, cx, y0, y1 } = patch;
+    let (w, h) = (left.width() as isize, left.height() as isize);
+    if x0 < 0 || x1 >= w || y0 < 0 || y1 >= h || right.width() != left.width() {
+        return None;
+    }
+    // Costs per disparity: [left half, right half, whole].
+    let ssd = |d: isize| -> Option<[f64; 3]> {
+        if x0 - d < 0 || x1 - d >= w {
+            return None;
+        }
+        let mut s = [0.0; 3];
+        for yy in y0..=y1 {
+            let rl = left.row(yy as usize);
+            let rr = right.row(yy as usize);
+            for xx in x0..=x1 {
+                let e = f64::from(rl[xx as usize]) - f64::from(rr[(xx - d) as usize]);
+                let e = e * e;
+                if xx <= cx {
+                    s[0] += e;
+                }
+                if xx >= cx {
+                    s[1] += e;
+                }
+                s[2] += e;
+            }
+        }
+        Some(s)
+    };
+    let costs: Vec<(isize, [f64; 3])> = (d_range.0..=d_range.1)
+        .filter_map(|d| ssd(d).map(|c| (d, c)))
+        .collect();
+    // Sub-pixel minimum of cost `k`, and the cost there; `None` at the range's ends.
+    let best = |k: usize| -> Option<(f64, f64)> {
+        let (bi, &(bd, bc)) = costs
+            .iter()
+            .enumerate()
+            .min_by(|a, b| a.1.1[k].total_cmp(&b.1.1[k]))?;
+        if bi == 0 || bi + 1 >= costs.len() {
+            return None;
+        }
+        let (cm, cp) = (costs[bi - 1].1[k], costs[bi + 1].1[k]);
+        let den = cm - 2.0 * bc[k] + cp;
+        let frac = if den > 1e-9 {
+            (cm - cp) / (2.0 * den)
+        } else {
+            0.0
+        };
+        Some((bd as f64 + frac, bc[k]))
+    };
+    let whole = best(2).map(|b| b.0);
+    let half = match (best(0), best(1)) {
+        (Some(l), Some(r)) if r.1 > occlusion_ratio * l.1 => Some(l.0),
+        (Some(l), Some(r)) if l.1 > occlusion_ratio * r.1 => Some(r.0),
+        _ => None,
+    };
+    match (whole, half) {
+        // A nearer neighbour pulls the match up; a half that reads higher than the whole is
+        // the other case, a touching neighbour at the tip's own depth (a shoulder tip), where
+        // the whole patch is the better estimate.
+        (Some(w), Some(h)) if h > w => Some(w),
+        (_, Some(h)) => Some(h),
+        (w, None) => w,
+    }
+}
+
 impl TipDetector {
     /// A detector for `layout` seen at `pose`, working on the rectified region `roi`.
     ///
@@ -591,44 +705,13 @@ impl TipDetector {
         } else {
             (&self.score_l, &self.score_r)
         };
-        let ssd = |d: isize| -> Option<f64> {
-            if x0 - d < 0 || x1 - d >= rw {
-                return None;
-            }
-            let mut s = 0.0;
-            for yy in y0..=y1 {
-                let rl = matched_l.row(yy as usize);
-                let rr = matched_r.row(yy as usize);
-                for xx in x0..=x1 {
-                    let a = f64::from(rl[xx as usize]);
-                    let b = f64::from(rr[(xx - d) as usize]);
-                    s += (a - b) * (a - b);
-                }
-            }
-            Some(s)
-        };
-        let (dl, dh) = (d_lo.floor() as isize, d_hi.ceil() as isize);
-        let mut costs: Vec<(isize, f64)> = Vec::with_capacity((dh - dl + 1).max(0) as usize);
-        for d in dl..=dh {
-            if let Some(c) = ssd(d) {
-                costs.push((d, c));
-            }
-        }
-        let (bi, &(bd, bc)) = costs
-            .iter()
-            .enumerate()
-            .min_by(|a, b| a.1.1.total_cmp(&b.1.1))?;
-        if bi == 0 || bi + 1 >= costs.len() {
-            return None;
-        }
-        let (cm, cp) = (costs[bi - 1].1, costs[bi + 1].1);
-        let den = cm - 2.0 * bc + cp;
-        let d = bd as f64
-            + if den > 1e-9 {
-                (cm - cp) / (2.0 * den)
-            } else {
-                0.0
-            };
+        let d = patch_disparity(
+            matched_l,
+            matched_r,
+            Patch { x0, x1, cx, y0, y1 },
+            (d_lo.floor() as isize, d_hi.ceil() as isize),
+            p.occlusion_ratio,
+        )?;
         let frontier = geometry.point(xf, yf, d)?;
         // Radius from the silhouette width well below the tip (the finger's cylinder).
         let r_guess = p.default_radius_mm;
@@ -736,6 +819,77 @@ mod tests {
         // finger's side rather than a finger of its own.
         let merged = fingers_contour(&[(30.0, 10.0, 8.0), (42.0, 18.0, 8.0)]);
         assert_eq!(minima(&merged, 1.0), [30]);
+    }
+
+    /// Skin score images of a fingertip (a disc of radius 10 px on a finger as wide, its top at
+    /// row 20) at disparity `d_tip`, and optionally a nearer hand (everything right of column
+    /// `edge` in the left view, from row 10 down) at disparity `d_hand`; 4×4 supersampled edges.
+    fn tip_scene(d_tip: f64, hand: Option<(f64, f64)>) -> [Image<u8>; 2] {
+        let (cx, cy, r) = (60.0, 30.0, 10.0);
+        [0.0, 1.0].map(|view: f64| {
+            Image::from_fn(140, 60, |x, y| {
+                let mut n = 0;
+                for sy in 0..4 {
+                    for sx in 0..4 {
+                        let px = x as f64 + (f64::from(sx) + 0.5) / 4.0;
+                        let py = y as f64 + (f64::from(sy) + 0.5) / 4.0;
+                        let tx = px + view * d_tip - cx;
+                        let tip = tx.hypot(py - cy) < r || (tx.abs() < r && py > cy);
+                        let near = hand.is_some_and(|(edge, d)| px + view * d > edge && py > 10.0);
+                        n += u8::from(tip || near);
+                    }
+                }
+                (u16::from(n) * u16::from(SCORE_CAP as u8) / 16) as u8
+            })
+        })
+    }
+
+    fn tip_patch() -> Patch {
+        // The detector's patch at 1.35 px/mm: ±13 columns, from 3 rows above the tip to 15 below.
+        Patch {
+            x0: 47,
+            x1: 73,
+            cx: 60,
+            y0: 17,
+            y1: 35,
+        }
+    }
+
+    #[test]
+    fn a_nearer_neighbour_on_one_side_does_not_pull_the_tip_disparity() {
+        // The parabola through three SSD samples of anti-aliased edges is exact to well under
+        // 0.1 px; a clean tip gives its disparity whether or not the patch may be split.
+        let d_tip = 20.3;
+        let [l, r] = tip_scene(d_tip, None);
+        for ratio in [1.0, 3.0, f64::INFINITY] {
+            let d = patch_disparity(&l, &r, tip_patch(), (5, 40), ratio).unwrap();
+            assert!((d - d_tip).abs() < 0.1, "clean tip, ratio {ratio}: {d}");
+        }
+        // The hand starts 16 columns right of the tip's centre in the left view, outside the
+        // patch; 7 px nearer in disparity, it covers the right view's window from 9 columns
+        // right of the tip. The whole patch follows it by 0.3 px (≈ 2.5 mm of height at
+        // 450 mm); the clean left half keeps the tip's disparity.
+        let [l, r] = tip_scene(d_tip, Some((76.0, d_tip + 7.0)));
+        let whole = patch_disparity(&l, &r, tip_patch(), (5, 40), f64::INFINITY).unwrap();
+        assert!(whole - d_tip > 0.2, "the whole patch is pulled: {whole}");
+        let split = patch_disparity(&l, &r, tip_patch(), (5, 40), 3.0).unwrap();
+        assert!((split - d_tip).abs() < 0.1, "split patch: {split}");
+    }
+
+    #[test]
+    fn occlusion_ratio_must_be_at_least_one() {
+        for bad in [0.5, -1.0, f64::NAN] {
+            let p = TipParams {
+                occlusion_ratio: bad,
+                ..TipParams::default()
+            };
+            assert!(p.validate().is_err(), "{bad}");
+        }
+        let off = TipParams {
+            occlusion_ratio: f64::INFINITY,
+            ..TipParams::default()
+        };
+        assert!(off.validate().is_ok());
     }
 
     #[test]
