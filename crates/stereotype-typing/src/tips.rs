@@ -13,9 +13,9 @@
 //! plane allows. A neighbour nearer the camera (the hand beside a thumb) moves farther between
 //! the views than the tip and enters one side of the right view's window; with
 //! [`TipParams::occlusion_ratio`] set, when one half of the patch matches much worse than the
-//! other, the clean half alone gives the disparity. The fingertip is a sphere of radius `r` (measured from the silhouette width),
-//! so its centre is the frontier point moved by `r` against the epipolar plane's normal, and
-//! the pad is `r` below the centre.
+//! other, the clean half alone gives the disparity. The fingertip is a sphere of radius `r`
+//! (measured from the silhouette width), so its centre is the frontier point moved by `r`
+//! against the epipolar plane's normal, and the pad is `r` below the centre.
 
 // `!(x > t)` is deliberate throughout: it also rejects NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -219,6 +219,8 @@ pub struct TipDetector {
     /// The contour columns [`contour_minima`] found this frame.
     minima: Vec<usize>,
     tips: Vec<Tip>,
+    /// Patch costs per disparity, reused by every tip ([`patch_disparity`]).
+    costs: Vec<(isize, [f64; 3])>,
     px_per_mm: f64,
 }
 
@@ -400,7 +402,8 @@ struct Patch {
 
 /// The disparity (sub-pixel) that best matches `patch` of the left score image in the right
 /// one, searched over the integer disparities `d_range` (inclusive); `None` when the best is at
-/// either end of the range or the patch leaves the image.
+/// either end of the range or the patch leaves the image. `costs` is scratch, reused across
+/// calls so that no tip allocates.
 ///
 /// The SSD is summed over each half of the patch (the tip's column in both) as well as over the
 /// whole. When one half's best cost is more than `occlusion_ratio` times the other's and the
@@ -416,6 +419,7 @@ fn patch_disparity(
     patch: Patch,
     d_range: (isize, isize),
     occlusion_ratio: f64,
+    costs: &mut Vec<(isize, [f64; 3])>,
 ) -> Option<f64> {
     let Patch { x0, x1, cx, y0, y1 } = patch;
     let (w, h) = (left.width() as isize, left.height() as isize);
@@ -445,9 +449,9 @@ fn patch_disparity(
         }
         Some(s)
     };
-    let costs: Vec<(isize, [f64; 3])> = (d_range.0..=d_range.1)
-        .filter_map(|d| ssd(d).map(|c| (d, c)))
-        .collect();
+    costs.clear();
+    costs.extend((d_range.0..=d_range.1).filter_map(|d| ssd(d).map(|c| (d, c))));
+    let costs = &*costs;
     // Sub-pixel minimum of cost `k`, and the cost there; `None` at the range's ends.
     let best = |k: usize| -> Option<(f64, f64)> {
         let (bi, &(bd, bc)) = costs
@@ -467,6 +471,9 @@ fn patch_disparity(
         Some((bd as f64 + frac, bc[k]))
     };
     let whole = best(2).map(|b| b.0);
+    if occlusion_ratio.is_infinite() {
+        return whole;
+    }
     let half = match (best(0), best(1)) {
         (Some(l), Some(r)) if r.1 > occlusion_ratio * l.1 => Some(l.0),
         (Some(l), Some(r)) if l.1 > occlusion_ratio * r.1 => Some(r.0),
@@ -502,6 +509,7 @@ impl TipDetector {
             span: Vec::new(),
             ytop: Vec::new(),
             minima: Vec::new(),
+            costs: Vec::new(),
             tips: Vec::new(),
             px_per_mm: 1.0,
         })
@@ -634,6 +642,7 @@ impl TipDetector {
         self.tips.clear();
         let w = ((p.finger_width_mm * 0.4 * self.px_per_mm).round() as usize).max(2);
         let mut minima = std::mem::take(&mut self.minima);
+        let mut costs = std::mem::take(&mut self.costs);
         contour_minima(
             &self.ytop,
             &self.span,
@@ -643,11 +652,12 @@ impl TipDetector {
             &mut minima,
         );
         for &i in &minima {
-            if let Some(t) = self.tip_at(i, roi, geometry, pose) {
+            if let Some(t) = self.tip_at(i, roi, geometry, pose, &mut costs) {
                 self.tips.push(t);
             }
         }
         self.minima = minima;
+        self.costs = costs;
         &self.tips
     }
 
@@ -657,6 +667,7 @@ impl TipDetector {
         roi: Rect,
         geometry: &StereoGeometry,
         pose: &KeyboardPose,
+        costs: &mut Vec<(isize, [f64; 3])>,
     ) -> Option<Tip> {
         let p = self.params;
         let n = self.ytop.len();
@@ -711,6 +722,7 @@ impl TipDetector {
             Patch { x0, x1, cx, y0, y1 },
             (d_lo.floor() as isize, d_hi.ceil() as isize),
             p.occlusion_ratio,
+            costs,
         )?;
         let frontier = geometry.point(xf, yf, d)?;
         // Radius from the silhouette width well below the tip (the finger's cylinder).
@@ -862,7 +874,7 @@ mod tests {
         let d_tip = 20.3;
         let [l, r] = tip_scene(d_tip, None);
         for ratio in [1.0, 3.0, f64::INFINITY] {
-            let d = patch_disparity(&l, &r, tip_patch(), (5, 40), ratio).unwrap();
+            let d = patch_disparity(&l, &r, tip_patch(), (5, 40), ratio, &mut Vec::new()).unwrap();
             assert!((d - d_tip).abs() < 0.1, "clean tip, ratio {ratio}: {d}");
         }
         // The hand starts 16 columns right of the tip's centre in the left view, outside the
@@ -870,9 +882,10 @@ mod tests {
         // right of the tip. The whole patch follows it by 0.3 px (≈ 2.5 mm of height at
         // 450 mm); the clean left half keeps the tip's disparity.
         let [l, r] = tip_scene(d_tip, Some((76.0, d_tip + 7.0)));
-        let whole = patch_disparity(&l, &r, tip_patch(), (5, 40), f64::INFINITY).unwrap();
+        let whole =
+            patch_disparity(&l, &r, tip_patch(), (5, 40), f64::INFINITY, &mut Vec::new()).unwrap();
         assert!(whole - d_tip > 0.2, "the whole patch is pulled: {whole}");
-        let split = patch_disparity(&l, &r, tip_patch(), (5, 40), 3.0).unwrap();
+        let split = patch_disparity(&l, &r, tip_patch(), (5, 40), 3.0, &mut Vec::new()).unwrap();
         assert!((split - d_tip).abs() < 0.1, "split patch: {split}");
     }
 
