@@ -37,6 +37,14 @@ pub struct AdaptParams {
     pub learn_stroke_mm: f64,
     /// Window in which that descent must happen (ms; default 500).
     pub learn_window_ms: f64,
+    /// Whether thumbs learn a floor too (default true). When false a thumb's pad height is
+    /// always its measured height less [`Self::thumb_offset_mm`]: with the patch split of
+    /// [`crate::tips::TipParams::occlusion_ratio`] a thumb reads within 1–3 mm of its pad,
+    /// and a resting thumb whose reading jumps up for a few frames (the other thumb moving
+    /// beside it changes its patch) and comes back has made a "stroke" whose bottom, its rest,
+    /// would be taken for the key bottom, so that the rest reads a press
+    /// (docs/bench/2026-12-13-typing.md, seventeenth session).
+    pub learn_thumbs: bool,
 }
 
 impl Default for AdaptParams {
@@ -48,6 +56,7 @@ impl Default for AdaptParams {
             min_floor_mm: -15.0,
             learn_stroke_mm: 6.0,
             learn_window_ms: 500.0,
+            learn_thumbs: true,
         }
     }
 }
@@ -166,6 +175,9 @@ impl HeightReference {
     /// The pad height for finger `i` measured at `h` (mm) at time `t_ms`.
     pub fn update(&mut self, i: usize, t_ms: f64, h: f64) -> f64 {
         let p = self.params;
+        if !p.learn_thumbs && Finger::ALL[i].is_thumb() {
+            return h - p.thumb_offset_mm;
+        }
         let f = &mut self.fingers[i];
         f.recent = [f.recent[1], f.recent[2], h];
         f.n += 1;
@@ -238,6 +250,31 @@ mod tests {
             ..AdaptParams::default()
         };
         assert!(HeightReference::new(bad, 4.0).is_err());
+    }
+
+    /// A resting thumb whose reading jumps 6 mm up for 15 frames and comes back (measured 0.5
+    /// mm above its pad, offset 0) has made a stroke: learning, its floor becomes its rest and
+    /// the rest reads −4 mm, a key at the bottom of its travel; with `learn_thumbs` off it
+    /// keeps reading its measurement less the offset. Fingers still learn. (The floor rises
+    /// 0.5 mm/s for the 0.4 s after it is learned: ±0.25 mm.)
+    #[test]
+    fn thumbs_can_be_kept_from_learning_a_floor() {
+        let reading = |k: usize| if (20..35).contains(&k) { 6.5 } else { 0.5 };
+        let last_rest = |learn_thumbs: bool, i: usize| {
+            let p = AdaptParams {
+                thumb_offset_mm: 0.0,
+                learn_thumbs,
+                ..AdaptParams::default()
+            };
+            let mut r = HeightReference::new(p, 4.0).unwrap();
+            (0..60)
+                .map(|k| r.update(i, k as f64 * 1000.0 / 60.0, reading(k)))
+                .last()
+                .unwrap()
+        };
+        assert!((last_rest(true, 5) + 4.0).abs() < 0.25);
+        assert_eq!(last_rest(false, 5), 0.5);
+        assert!((last_rest(false, 6) + 4.0).abs() < 0.25);
     }
 
     /// A finger resting on the key tops, measured 2 mm low with ±0.8 mm jitter, never strokes:

@@ -627,8 +627,9 @@ struct FingerState {
     held: Option<Held>,
     /// Time covered by the consecutive samples that met the press condition (ms).
     below_ms: f64,
-    /// The lowest height among those samples (mm).
+    /// The lowest height among those samples (mm) and its time (ms).
     below_low: f64,
+    below_low_t: f64,
     /// The current run of consecutive samples within [`REST_SPREAD_MM`]: lowest, highest,
     /// and the time of its first sample (ms; NaN before any).
     calm: (f64, f64, f64),
@@ -851,6 +852,27 @@ impl FingerState {
             })
             .filter(|&(_, d)| keep(d))
             .max_by(|a, b| a.0.total_cmp(&b.0))
+    }
+    /// [`FingerState::peak`] over the samples up to time `t_max` (ms) only.
+    fn peak_until(&self, window_ms: f64, t_max: f64) -> f64 {
+        let hist = &self.history[..self.len];
+        let Some(&(t1, _)) = hist.last() else {
+            return f64::NEG_INFINITY;
+        };
+        let upto = hist.partition_point(|&(t, _)| t <= t_max);
+        let hist = &hist[..upto];
+        let medians = hist
+            .windows(3)
+            .filter(|w| t1 - w[1].0 <= window_ms)
+            .map(|w| median3(w[0].1, w[1].1, w[2].1))
+            .fold(f64::NEG_INFINITY, f64::max);
+        if medians > f64::NEG_INFINITY {
+            return medians;
+        }
+        hist.iter()
+            .filter(|(t, _)| t1 - t <= window_ms)
+            .map(|s| s.1)
+            .fold(f64::NEG_INFINITY, f64::max)
     }
     /// The highest 3-sample median within `window_ms` of the newest sample (see
     /// [`FingerState::stroke`]); with fewer than three samples, the highest one.
@@ -1180,11 +1202,10 @@ impl PressDetector {
             }
         };
         if fires {
-            st.below_low = if st.below_ms > 0.0 {
-                st.below_low.min(h)
-            } else {
-                h
-            };
+            if st.below_ms <= 0.0 || h < st.below_low {
+                st.below_low = h;
+                st.below_low_t = t_ms;
+            }
             st.below_ms += st.interval_ms();
         } else {
             st.below_ms = 0.0;
@@ -1201,10 +1222,13 @@ impl PressDetector {
             .map_or(stroke_window, |t0| stroke_window.min(t_ms - t0));
         // The stroke reaches the run's lowest sample: a press seen below the keys for a frame
         // and then read back up toward them (a tip whose silhouette point jumps) came down
-        // that far.
+        // that far — from a peak before that sample, since a rise out of it is no descent.
         let confirmed = fires
             && st.below_ms >= p.confirm_ms
-            && st.stroke(stroke_window) + (h - st.below_low) >= p.min_stroke_mm;
+            && st
+                .stroke(stroke_window)
+                .max(st.peak_until(stroke_window, st.below_low_t) - st.below_low)
+                >= p.min_stroke_mm;
         // A thumb on keys with travel: the median of three below the key tops (and below
         // its rest when that is lower), after coming down from a held hover.
         let thumb = p.thumb.filter(|t| {
@@ -1384,6 +1408,31 @@ mod tests {
             det.update(i, i as f64 * 1000.0 / 60.0, &[s], &layout, &mut out);
         }
         out
+    }
+
+    /// A name that jumps onto another tip starts afresh (`max_speed_mm_s`), and the first
+    /// readings under it rise out of a low: resting-hands (2 s, true rig) put the left ring
+    /// finger's name on the middle finger's tip on `e`, 16 mm away, at −7.6 mm, then −4.0, and
+    /// the rise of 3.6 mm was taken for the stroke (the run's lowest sample less the highest
+    /// median, which came after it). Only a peak before the low is a descent: no press. The
+    /// same readings after a hover over the key (+8 mm) are one.
+    #[test]
+    fn a_rise_out_of_a_low_is_no_stroke() {
+        let layout = Layout::builtin("ansi-104").unwrap();
+        let finger = Finger::new(Hand::Left, 4);
+        let (w, e) = (centre(&layout, "KeyW"), centre(&layout, "KeyE"));
+        let presses = |before: &[([f64; 2], f64)]| {
+            let mut det = PressDetector::new(PressParams::default()).unwrap();
+            let mut out = Vec::new();
+            let after = [-7.6, -4.0, -4.0, -4.0, -4.0, -4.0].map(|h| (e, h));
+            for (i, &(pos, h)) in before.iter().chain(after.iter()).enumerate() {
+                let s = sample(finger, pos, h);
+                det.update(i, i as f64 * 1000.0 / 60.0, &[s], &layout, &mut out);
+            }
+            presses_at(&out)
+        };
+        assert_eq!(presses(&[(w, 2.5); 8]), vec![]);
+        assert_eq!(presses(&[(e, 8.0); 8]).len(), 1);
     }
 
     /// The right thumb on the space bar (built-in ANSI layout) through `heights` at 60 fps.
