@@ -853,7 +853,8 @@ impl FingerState {
             .filter(|&(_, d)| keep(d))
             .max_by(|a, b| a.0.total_cmp(&b.0))
     }
-    /// [`FingerState::peak`] over the samples up to time `t_max` (ms) only.
+    /// [`FingerState::peak`] over the samples up to time `t_max` (ms) only (the window still
+    /// counts back from the newest sample).
     fn peak_until(&self, window_ms: f64, t_max: f64) -> f64 {
         let hist = &self.history[..self.len];
         let Some(&(t1, _)) = hist.last() else {
@@ -877,17 +878,7 @@ impl FingerState {
     /// The highest 3-sample median within `window_ms` of the newest sample (see
     /// [`FingerState::stroke`]); with fewer than three samples, the highest one.
     fn peak(&self, window_ms: f64) -> f64 {
-        if let Some((peak, _)) = self.peak_where(window_ms, |_| true) {
-            return peak;
-        }
-        let hist = &self.history[..self.len];
-        let Some(&(t1, _)) = hist.last() else {
-            return f64::NEG_INFINITY;
-        };
-        hist.iter()
-            .filter(|(t, _)| t1 - t <= window_ms)
-            .map(|s| s.1)
-            .fold(f64::NEG_INFINITY, f64::max)
+        self.peak_until(window_ms, f64::INFINITY)
     }
     /// The highest 5-sample median whose middle sample lies within `window_ms` of the newest
     /// (−∞ with fewer than five samples): a level the finger held for three samples in five,
