@@ -22,11 +22,12 @@ use crate::TypingError;
 pub struct AdaptParams {
     /// Measured height minus pad height before a finger's floor is known (mm; default 4).
     pub default_offset_mm: f64,
-    /// The same for a thumb (mm; default 4, as the fingers). A thumb lies along the keys and
-    /// the top of its silhouette is its tip, not a knuckle: with the patch split of
+    /// The same for a thumb (mm; default 0). A thumb lies along the keys and the top of its
+    /// silhouette is its tip, not a knuckle: with the patch split of
     /// [`crate::tips::TipParams::occlusion_ratio`] the right thumb reads 1–3 mm above its pad
-    /// on the simulated scenarios, and 4 mm less makes a resting thumb a key at the bottom of
-    /// its travel; use 0 with that split.
+    /// on the simulated scenarios, and 4 mm less would make a resting thumb a key at the
+    /// bottom of its travel (4 went with the whole patch, which read the right thumb 5–8 mm
+    /// high).
     pub thumb_offset_mm: f64,
     /// How fast the floor rises when nothing goes lower (mm/s; default 0.5).
     pub rise_mm_s: f64,
@@ -37,7 +38,7 @@ pub struct AdaptParams {
     pub learn_stroke_mm: f64,
     /// Window in which that descent must happen (ms; default 500).
     pub learn_window_ms: f64,
-    /// Whether thumbs learn a floor too (default true). When false a thumb's pad height is
+    /// Whether thumbs learn a floor too (default false). When false a thumb's pad height is
     /// always its measured height less [`Self::thumb_offset_mm`]: with the patch split of
     /// [`crate::tips::TipParams::occlusion_ratio`] a thumb reads within 1–3 mm of its pad,
     /// and a resting thumb whose reading jumps up for a few frames (the other thumb moving
@@ -51,12 +52,12 @@ impl Default for AdaptParams {
     fn default() -> Self {
         Self {
             default_offset_mm: 4.0,
-            thumb_offset_mm: 4.0,
+            thumb_offset_mm: 0.0,
             rise_mm_s: 0.5,
             min_floor_mm: -15.0,
             learn_stroke_mm: 6.0,
             learn_window_ms: 500.0,
-            learn_thumbs: true,
+            learn_thumbs: false,
         }
     }
 }

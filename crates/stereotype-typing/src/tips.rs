@@ -58,10 +58,11 @@ pub struct TipParams {
     /// When the best SSD of one half of a tip's silhouette patch exceeds the other half's by
     /// this factor, the cleaner half alone gives the disparity if it is the smaller: a
     /// neighbour nearer the camera than the tip shifts farther between the views and enters
-    /// one side of the right view's window (module docs). Default `f64::INFINITY`: the whole
-    /// patch always. 3 (the best of 2, 3, 4 on the simulated clips) takes the right hand out of
-    /// the right thumb's match — its height error 5–8 → 1–3 mm — but the press rules were tuned
-    /// on the old readings and it types resting thumbs (docs/bench/2026-12-13-typing.md).
+    /// one side of the right view's window (module docs). Default 3 (the best of 2, 3, 4 on
+    /// the simulated clips): it takes the right hand out of the right thumb's match, its
+    /// height error 5–8 → 1–3 mm; it goes with thumbs that learn no floor
+    /// ([`crate::adapt::AdaptParams::learn_thumbs`]; docs/bench/2026-12-13-typing.md).
+    /// `f64::INFINITY` matches the whole patch always.
     pub occlusion_ratio: f64,
 }
 
@@ -97,7 +98,7 @@ impl Default for TipParams {
             height_range_mm: [-30.0, 150.0],
             default_radius_mm: 7.5,
             smoothing: ScoreSmoothing::Auto { noise_above: 3.8 },
-            occlusion_ratio: f64::INFINITY,
+            occlusion_ratio: 3.0,
         }
     }
 }

@@ -23,6 +23,14 @@ pub struct TrackParams {
     pub home_gate_mm: f64,
     /// Frames after which a lost finger's track gives way to its home key.
     pub max_age_frames: usize,
+    /// Frames over which a lost finger's velocity is extrapolated (default 3); beyond that its
+    /// prediction stays where that leaves it, while the gate keeps growing. A finger unseen
+    /// for longer has stopped or turned: resting-hands (2 s) lost the left middle finger
+    /// lifting off `d`, and 21 frames of its upward speed put its prediction 50 mm up the
+    /// keyboard, on a spurious tip at the far edge, whose track then kept the finger's name
+    /// from its own tip pressing `e` (the ring finger's took it). Measured on 40 simulated
+    /// clips and eight pangrams (docs/bench/2026-12-13-typing.md, seventeenth session).
+    pub max_extrapolate_frames: usize,
     /// Cost of leaving a tip unassigned (mm-equivalent).
     pub skip_cost_mm: f64,
     /// Penalty for fingers 2–5 out of left-to-right order, and for a thumb farther from the
@@ -55,6 +63,7 @@ impl Default for TrackParams {
             gate_mm: 30.0,
             home_gate_mm: 70.0,
             max_age_frames: 30,
+            max_extrapolate_frames: 3,
             skip_cost_mm: 45.0,
             order_penalty_mm: 25.0,
             thumb_margin_mm: -5.0,
@@ -163,8 +172,9 @@ impl FingerTracker {
         match t.last {
             Some(last) if frame.saturating_sub(last) <= self.params.max_age_frames => {
                 let dt = (frame - last) as f64;
+                let dv = dt.min(self.params.max_extrapolate_frames as f64);
                 Some((
-                    [t.pos[0] + t.vel[0] * dt, t.pos[1] + t.vel[1] * dt],
+                    [t.pos[0] + t.vel[0] * dv, t.pos[1] + t.vel[1] * dv],
                     self.params.gate_mm + 4.0 * dt.min(8.0),
                 ))
             }
@@ -365,6 +375,54 @@ mod tests {
         let c = tr.update(2, &one);
         assert_eq!(c[Finger::new(Hand::Right, 2).index()], Some(0));
         assert_eq!(c.iter().filter(|x| x.is_some()).count(), 1);
+    }
+
+    /// resting-hands (2 s), simplified: the left hand rests on `a`, `s`, `f` (and the thumb
+    /// on Space) while the middle finger lifts off `d` at 3.3 mm a frame for three frames and
+    /// is lost; a spurious tip sits 65 mm up the keyboard from `d` all along. With the
+    /// velocity extrapolated over the 21 frames the finger is unseen, its prediction reaches
+    /// that tip, which takes its name; extrapolated over three, the name waits and goes to
+    /// the finger's own tip when it shows on `e`.
+    #[test]
+    fn a_lost_finger_is_not_extrapolated_onto_a_far_tip() {
+        let layout = Layout::builtin("ansi-104").unwrap();
+        let centre = |code: &str| {
+            let (u, v) = layout.key(code).unwrap().center();
+            [u, v]
+        };
+        let d = centre("KeyD");
+        let spurious = [d[0], d[1] - 65.0];
+        let resting: Vec<Tip> = ["KeyA", "KeyS", "KeyF"]
+            .iter()
+            .map(|c| tip(centre(c)[0], centre(c)[1]))
+            .chain([tip(centre("Space")[0] - 40.0, centre("Space")[1])])
+            .collect();
+        let l3 = Finger::new(Hand::Left, 3).index();
+        let names = |max_extrapolate_frames: usize| {
+            let params = TrackParams {
+                max_extrapolate_frames,
+                ..TrackParams::default()
+            };
+            let mut tr = FingerTracker::new(params, &layout).unwrap();
+            let mut frame_tips = |f: usize, extra: &[[f64; 2]]| {
+                let mut tips = resting.clone();
+                tips.push(tip(spurious[0], spurious[1]));
+                tips.extend(extra.iter().map(|p| tip(p[0], p[1])));
+                let ids = tr.update(f, &tips);
+                ids[l3].map(|j| tips[j].pos_mm)
+            };
+            for f in 0..4 {
+                frame_tips(f, &[[d[0], d[1] - 3.3 * f as f64]]);
+            }
+            let mut on_spurious = false;
+            for f in 4..25 {
+                on_spurious |= frame_tips(f, &[]) == Some(spurious);
+            }
+            let e = centre("KeyE");
+            (on_spurious, frame_tips(25, &[e]) == Some(e))
+        };
+        assert_eq!(names(3), (false, true));
+        assert!(names(1000).0, "unbounded extrapolation reaches the far tip");
     }
 
     #[test]
