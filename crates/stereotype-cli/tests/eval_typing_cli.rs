@@ -178,11 +178,17 @@ fn trace_writes_ours_beside_the_truth_and_keeps_an_existing_file() {
         assert_eq!(c[7], tip["visible_left"].to_string());
         assert_eq!(c[10], tip["key"].as_str().unwrap_or(""));
         // The first 0.1 s holds no press, so no finger has learned its floor and the height
-        // reference reads every measured height `AdaptParams::default_offset_mm` (4 mm) lower;
-        // both columns are rounded to 0.01.
+        // reference reads every measured height `AdaptParams::default_offset_mm` lower, a
+        // thumb's `thumb_offset_mm` (thumbs learn none); both columns are rounded to 0.01.
+        let adapt = stereotype_typing::adapt::AdaptParams::default();
+        let offset = if c[2].ends_with('1') {
+            adapt.thumb_offset_mm
+        } else {
+            adapt.default_offset_mm
+        };
         match (c[3].parse::<f64>(), c[12].parse::<f64>()) {
             (Ok(h), Ok(m)) => {
-                assert!((m - h - 4.0).abs() <= 0.011, "{line}");
+                assert!((m - h - offset).abs() <= 0.011, "{line}");
                 seen += 1;
             }
             (Err(_), Err(_)) => assert!(c[3].is_empty() && c[12].is_empty(), "{line}"),
