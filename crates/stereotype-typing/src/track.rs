@@ -346,6 +346,12 @@ mod tests {
         }
     }
 
+    /// The centre of `code` on `layout` (layout mm).
+    fn key_centre(layout: &Layout, code: &str) -> [f64; 2] {
+        let (u, v) = layout.key(code).unwrap().center();
+        [u, v]
+    }
+
     #[test]
     fn home_row_tips_get_home_fingers_and_keep_them() {
         let layout = Layout::builtin("ansi-104").unwrap();
@@ -386,10 +392,7 @@ mod tests {
     #[test]
     fn a_lost_finger_is_not_extrapolated_onto_a_far_tip() {
         let layout = Layout::builtin("ansi-104").unwrap();
-        let centre = |code: &str| {
-            let (u, v) = layout.key(code).unwrap().center();
-            [u, v]
-        };
+        let centre = |code: &str| key_centre(&layout, code);
         let d = centre("KeyD");
         let spurious = [d[0], d[1] - 65.0];
         let resting: Vec<Tip> = ["KeyA", "KeyS", "KeyF"]
@@ -433,10 +436,7 @@ mod tests {
         // so the tip that got there is the middle finger. Without the rule (a margin no
         // tip exceeds) the track's continuity keeps it the thumb.
         let layout = Layout::builtin("ansi-104").unwrap();
-        let centre = |code: &str| {
-            let (u, v) = layout.key(code).unwrap().center();
-            [u, v]
-        };
+        let centre = |code: &str| key_centre(&layout, code);
         let (i, space) = (centre("KeyI"), centre("Space"));
         assert!(space[1] > i[1] + 50.0, "layout v grows toward the typist");
         let rest = [centre("KeyJ"), centre("KeyL"), centre("Semicolon")];
