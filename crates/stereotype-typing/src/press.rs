@@ -272,6 +272,47 @@ pub struct KnuckleLanding {
     /// s108: the middle finger uncurled back over `d` from `c` and "landed" 19 frames into
     /// its hover, at +11.6 mm; dim-light-s32 typed a second `c` the same way).
     pub late_ms: f64,
+    /// A finger curled down onto a lower row from where it sat (see [`CurledReach`]); `None`
+    /// turns the exception off.
+    pub reach: Option<CurledReach>,
+}
+
+/// The exception a [`KnuckleLanding`] makes for a finger that curls toward the typist: its dwell
+/// lies nearer the typist (layout `+v`) than where the finger last sat still, by
+/// `toward_mm` or more, and it then needs a descent of only `stroke_mm` and may have moved
+/// `back_mm` away from the typist since the top of its descent.
+///
+/// A finger curling from its home key onto the bottom row shows its pad (or the side of
+/// its tip) over the key first, and then its middle joint, which comes down with the press
+/// by less than the pad and lies nearer the finger's base: quickstart's `c` (left middle
+/// finger) read +18.1 mm over the key and dwelt at +12.7 (true −4), a descent of 5.2–5.4 mm,
+/// with the seen point 9.2 mm farther from the typist than at the top; far-camera's, of the
+/// same pangram, 5.6–6.3 mm. The guards that the rule relaxes are for a finger uncurling back
+/// over its home key, which dwells where it sat (not nearer the typist), and for the hovers
+/// that follow. Measured on 40 simulated clips and 16 more not used to choose it, nothing
+/// changes; on the eight pangrams these two `c` are typed (F1 0.965 → 0.968), and no false
+/// press (docs/bench/2026-12-13-typing.md).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CurledReach {
+    /// How much nearer the typist the newest point must lie than where the finger last sat
+    /// still (mm; default 4: the two `c` above lie 8.5 and 6.0 mm nearer).
+    pub toward_mm: f64,
+    /// Descent that suffices then (mm; default 5), in place of a longer
+    /// [`KnuckleLanding::stroke_mm`].
+    pub stroke_mm: f64,
+    /// Largest move away from the typist allowed then (mm; default 10), in place of a
+    /// shorter [`KnuckleLanding::back_mm`].
+    pub back_mm: f64,
+}
+
+impl Default for CurledReach {
+    fn default() -> Self {
+        Self {
+            toward_mm: 4.0,
+            stroke_mm: 5.0,
+            back_mm: 10.0,
+        }
+    }
 }
 
 impl Default for KnuckleLanding {
@@ -284,6 +325,7 @@ impl Default for KnuckleLanding {
             back_mm: 5.0,
             away_mm: 9.5,
             late_ms: 100.0,
+            reach: Some(CurledReach::default()),
         }
     }
 }
@@ -294,21 +336,30 @@ impl Default for KnuckleLanding {
 /// The camera sees a thumb from its side, and the top of its silhouette jumps from frame to
 /// frame between the pad's edge and the thumb's flank: a Space press reads −4, 0, −4, 0 mm
 /// (simulated clips, true −4 mm throughout), so no two samples in a row are below the press
-/// depth, or it reads the key-top level (−1…0 mm) all the way down. The median of three follows
-/// the press and not the jumps, and a thumb that comes down from a hover by more than a
-/// hover's height to the key tops is pressing: a resting thumb does not come down, and like
-/// every press this one must go below where the thumb rests when that is lower.
+/// depth, or it reads at or above the key tops (−1…+2 mm) all the way down. The median of
+/// three follows the press and not the jumps, and a thumb that comes down from a hover by more
+/// than a hover's height to the key tops is pressing: a resting thumb does not come down, and
+/// like every press this one must go a press depth below where the thumb rests when that is
+/// lower than the level (a thumb that rests on the space bar reads as low as one pressing it).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ThumbPress {
-    /// The median must go below this height (mm; default −0.5), or this much below the thumb's
-    /// rest level when that is below the key tops.
+    /// The median must go below this height (mm; default +1.5), or this much below the thumb's
+    /// rest level when that is below the key tops. A thumb's silhouette top is its side, above
+    /// the pad: on the eight simulated pangrams a thumb holding Space down (true −4 mm) reads
+    /// a median of 2.0 mm above its pad (p90 3.6 mm), and some presses read 0…+2 mm
+    /// throughout, which a level of −0.5 missed (a Space each in dim-light, fast-typist and
+    /// noisy-webcam). A resting thumb reads as low (0.6 mm above its pad, p90 1.6): the hover
+    /// it must come down from, not the level, keeps it from typing. Measured on 40 simulated
+    /// clips (five seed sets): −0.5 → +1.5 raises F1 0.936 → 0.941 and lowers CER 12.3 →
+    /// 11.3 % with no false press more; +0.5 finds fewer, +2.0 the same, +2.5 one fewer
+    /// (docs/bench/2026-12-13-typing.md).
     pub level_mm: f64,
     /// How far above the press level the thumb must have hovered within
     /// [`PressParams::stroke_window_ms`] (mm; default 8: thumbs hover at 10 mm or more), the
     /// hover taken as the highest 5-sample median, i.e. a height held for three samples in
     /// five, which a tip jumping between silhouette points does not reach.
     pub stroke_mm: f64,
-    /// The press is released when the median rises above this height (mm; default 1.0, with
+    /// The press is released when the median rises above this height (mm; default 3.0, with
     /// the rest level added as for `level_mm`); the next needs the median above
     /// `level_mm + stroke_mm / 2` first (one stroke, one press).
     pub release_mm: f64,
@@ -317,9 +368,9 @@ pub struct ThumbPress {
 impl Default for ThumbPress {
     fn default() -> Self {
         Self {
-            level_mm: -0.5,
+            level_mm: 1.5,
             stroke_mm: 8.0,
-            release_mm: 1.0,
+            release_mm: 3.0,
         }
     }
 }
@@ -525,6 +576,17 @@ impl PressParams {
                 }
                 if !(k.late_ms >= 0.0 && k.late_ms <= 1000.0) {
                     return bad("knuckle late_ms", k.late_ms, "0 ≤ value ≤ 1000 ms");
+                }
+                if let Some(r) = k.reach {
+                    if !(r.toward_mm >= 0.0 && r.toward_mm < 100.0) {
+                        return bad("reach toward_mm", r.toward_mm, "0 ≤ value < 100 mm");
+                    }
+                    if !(r.stroke_mm.is_finite() && r.stroke_mm > 0.0) {
+                        return bad("reach stroke_mm", r.stroke_mm, "a finite value > 0 mm");
+                    }
+                    if !(r.back_mm >= 0.0 && r.back_mm.is_finite()) {
+                        return bad("reach back_mm", r.back_mm, "a finite value ≥ 0 mm");
+                    }
                 }
             }
         }
@@ -815,7 +877,15 @@ impl FingerState {
         let stroke = self
             .peak_where(window_ms, |d| d[0].hypot(d[1]) <= k.travel_mm)
             .map_or(f64::NEG_INFINITY, |(peak, _)| peak - h1);
-        stroke >= k.stroke_mm
+        // Curled toward the typist from where the finger last sat still: a reach to a lower
+        // row, which may come down less and whose seen point may move back more.
+        let (min_stroke, back_mm) = k
+            .reach
+            .filter(|r| self.rest_pos.is_some_and(|q| pos[1] - q[1] >= r.toward_mm))
+            .map_or((k.stroke_mm, k.back_mm), |r| {
+                (k.stroke_mm.min(r.stroke_mm), k.back_mm.max(r.back_mm))
+            });
+        stroke >= min_stroke
             && self.still.2 <= l.still_ms + k.late_ms
             && stroke <= k.max_stroke_mm
             && self.still.1 <= k.max_height_mm
@@ -827,7 +897,7 @@ impl FingerState {
             && (self.still.0 <= l.max_height_mm
                 || self
                     .peak_where(window_ms, |_| true)
-                    .is_some_and(|(_, d)| d[1] >= -k.back_mm))
+                    .is_some_and(|(_, d)| d[1] >= -back_mm))
     }
     /// The highest 3-sample median whose middle sample lies within `window_ms` of the newest
     /// and whose position passes `keep`, with the finger's move in the plane from that middle
@@ -1220,21 +1290,22 @@ impl PressDetector {
                 .stroke(stroke_window)
                 .max(st.peak_until(stroke_window, st.below_low_t) - st.below_low)
                 >= p.min_stroke_mm;
-        // A thumb on keys with travel: the median of three below the key tops (and below
-        // its rest when that is lower), after coming down from a held hover.
+        // A thumb on keys with travel: the median of three below its level (and a press
+        // depth below its rest when that is lower), after coming down from a held hover.
+        let thumb_level = |t: &ThumbPress| rest_level.map_or(t.level_mm, |r| r.min(t.level_mm));
         let thumb = p.thumb.filter(|t| {
             s.finger.digit == 1
                 && matches!(p.keyboard, KeyboardKind::Mechanical { .. })
                 && st.thumb_armed
-                && st.median3() < t.level_mm + rest_low
-                && st.held_peak(p.stroke_window_ms) >= t.level_mm + rest_low + t.stroke_mm
+                && st.median3() < thumb_level(t)
+                && st.held_peak(p.stroke_window_ms) >= thumb_level(t) + t.stroke_mm
         });
         // A landing is confirmed by its dwell, a thumb's press by its median, a press below
         // the keys by `confirm_ms`.
         let (release_above, by_median, confidence) = match (landed, thumb) {
             _ if confirmed => (None, false, confidence),
             (Some(l), _) => (Some(st.still.1 + l.spread_mm), false, 0.5),
-            (None, Some(t)) => (Some(t.release_mm + rest_low), true, 0.5),
+            (None, Some(t)) => (Some(thumb_level(&t) + t.release_mm - t.level_mm), true, 0.5),
             (None, None) => return,
         };
         // A landing that dwells above the key tops is seen at a knuckle: its pad lies toward
@@ -1446,8 +1517,8 @@ mod tests {
         let mut heights = JITTERY_SPACE.to_vec();
         heights.extend([-4.0, -0.51, 1.15, 9.2, 9.1, 12.0, 12.0]);
         let ev = thumb_on_space(PressParams::default(), &heights);
-        // The median of three is below −0.5 mm first at sample 11 (median of 1.0, −0.6,
-        // −1.55 is −0.6) and above 1.0 mm again at sample 20 (of −0.51, 1.15, 9.2).
+        // The median of three is below +1.5 mm first at sample 10 (median of 6.3, 1.0, −0.6
+        // is 1.0) and above 3.0 mm again at sample 21 (of 1.15, 9.2, 9.1).
         let got: Vec<_> = ev
             .iter()
             .map(|e| (e.kind, e.frame, e.code.as_str()))
@@ -1455,8 +1526,8 @@ mod tests {
         assert_eq!(
             got,
             [
-                (EventKind::Press, 11, "Space"),
-                (EventKind::Release, 20, "Space")
+                (EventKind::Press, 10, "Space"),
+                (EventKind::Release, 21, "Space")
             ]
         );
         // The rule of the other fingers misses it.
@@ -1519,6 +1590,38 @@ mod tests {
             2,
             "{ev:?}"
         );
+    }
+
+    /// A thumb that rests on Space reads about as low as one that presses it from a hover
+    /// (simulated pangrams: +0.6 mm above its pad at rest, +2.0 pressed, true −4): a thumb
+    /// that lifts off its rest and comes back onto it must go a press depth below that rest,
+    /// as every finger must, while one that has only hovered presses at the level (+1.5).
+    #[test]
+    fn a_thumb_that_comes_back_to_rest_on_space_does_not_type() {
+        let rest = |n: usize| (0..n).map(|i| if i % 2 == 0 { 0.9 } else { 0.3 });
+        let hover = [4.0, 8.0, 12.0, 12.0, 12.0, 12.0, 12.0, 12.0, 8.0, 4.0];
+        let mut back: Vec<f64> = rest(30).collect();
+        back.extend(hover);
+        back.extend(rest(30));
+        assert!(thumb_on_space(PressParams::default(), &back).is_empty());
+        // Without the rest, the level alone would take it for a press.
+        let fixed = PressParams {
+            rest_relative: false,
+            ..PressParams::default()
+        };
+        let ev = thumb_on_space(fixed, &back);
+        assert_eq!(ev.first().map(|e| e.kind), Some(EventKind::Press), "{ev:?}");
+        // From the same rest, a press read 1 mm below the key tops is typed.
+        let mut press: Vec<f64> = rest(30).collect();
+        press.extend(hover);
+        press.extend([-1.0, -1.2, -0.8, -1.1, -0.9, -1.0, 4.0, 8.0, 12.0]);
+        let ev = thumb_on_space(PressParams::default(), &press);
+        assert_eq!(ev.first().map(|e| e.kind), Some(EventKind::Press), "{ev:?}");
+        // A thumb that has only hovered, read at its flank +1 mm up all the way down: typed.
+        let mut flank = vec![12.0; 30];
+        flank.extend([8.0, 4.0, 1.2, 1.0, 0.8, 1.1, 0.9, 1.0, 4.0, 8.0, 12.0]);
+        let ev = thumb_on_space(PressParams::default(), &flank);
+        assert_eq!(ev.first().map(|e| e.kind), Some(EventKind::Press), "{ev:?}");
     }
 
     #[test]
@@ -2094,6 +2197,111 @@ mod tests {
         assert_eq!(presses(&ev)[2].1, "Numpad4");
     }
 
+    /// The left middle finger of the simulated `quickstart` pangram (frames 96–160 of its
+    /// trace): it hovers over `d` at +13.3 mm, curls down onto `c` (true −4 mm from frame
+    /// 140), seen over the key at +18.1 and then at its middle joint, 9.2 mm farther from the
+    /// typist, dwelling at +12.7 for seven frames; then it goes back over `d`.
+    const SHORT_CURL_C: &[Option<(f64, [f64; 2])>] = &[
+        Some((13.27, [77.45, 62.22])),
+        Some((11.90, [76.56, 63.22])),
+        Some((12.09, [76.67, 63.15])),
+        Some((13.11, [77.48, 63.41])),
+        Some((13.50, [77.55, 63.93])),
+        None,
+        Some((12.72, [77.19, 67.55])),
+        Some((12.56, [77.45, 68.05])),
+        None,
+        Some((13.02, [79.26, 70.47])),
+        Some((13.44, [80.19, 73.67])),
+        Some((13.68, [80.70, 76.04])),
+        Some((13.73, [81.33, 76.76])),
+        Some((13.60, [81.29, 77.21])),
+        None,
+        None,
+        Some((13.55, [81.44, 77.28])),
+        Some((13.70, [81.05, 77.17])),
+        None,
+        Some((13.46, [81.42, 77.33])),
+        None,
+        None,
+        Some((13.33, [81.26, 77.38])),
+        Some((13.58, [81.24, 77.18])),
+        Some((13.78, [81.44, 76.99])),
+        Some((13.27, [81.21, 77.40])),
+        Some((13.70, [81.12, 77.06])),
+        Some((13.27, [81.40, 77.40])),
+        None,
+        None,
+        Some((13.39, [81.16, 77.23])),
+        None,
+        Some((13.37, [81.34, 77.23])),
+        None,
+        Some((14.08, [82.30, 77.97])),
+        Some((16.08, [85.13, 79.89])),
+        None,
+        None,
+        Some((18.11, [91.98, 91.12])),
+        Some((18.09, [93.64, 92.04])),
+        Some((25.32, [94.57, 84.29])),
+        None,
+        Some((17.94, [94.94, 83.24])),
+        Some((15.81, [94.85, 82.65])),
+        Some((12.88, [94.72, 82.85])),
+        Some((12.71, [94.69, 82.94])),
+        Some((12.86, [94.71, 82.80])),
+        Some((12.74, [94.70, 82.86])),
+        Some((12.72, [94.69, 82.85])),
+        Some((12.69, [94.69, 82.85])),
+        Some((13.09, [94.84, 82.62])),
+        Some((16.59, [95.02, 82.01])),
+        Some((19.22, [94.40, 82.21])),
+        None,
+        Some((26.74, [94.04, 84.11])),
+        Some((18.19, [92.58, 91.10])),
+        None,
+        None,
+        None,
+        Some((17.43, [85.83, 79.04])),
+        Some((15.54, [82.94, 77.18])),
+        Some((13.89, [81.45, 76.34])),
+        Some((13.23, [81.27, 76.84])),
+        Some((13.42, [81.44, 76.75])),
+        Some((13.35, [81.48, 76.79])),
+    ];
+
+    #[test]
+    fn a_finger_curled_toward_the_typist_presses_with_a_short_stroke() {
+        let l3 = Finger::new(Hand::Left, 3);
+        // A 5.2-mm descent to a dwell 8.5 mm nearer the typist than where the finger sat over
+        // `d`: a press of `c`, found once the dwell has held 30 ms (index 46, frame 142).
+        let ev = run_track_on("ansi-tkl", PressParams::default(), l3, SHORT_CURL_C);
+        assert_eq!(presses_at(&ev), [(46, "KeyC".to_string())], "{ev:?}");
+        // Without the exception it is too short a descent (12 mm) and moves too far back
+        // (5 mm) for a knuckle landing.
+        let no_reach = PressParams {
+            landing: Some(Landing {
+                knuckle: Some(KnuckleLanding {
+                    reach: None,
+                    ..KnuckleLanding::default()
+                }),
+                ..Landing::default()
+            }),
+            ..PressParams::default()
+        };
+        let ev = run_track_on("ansi-tkl", no_reach, l3, SHORT_CURL_C);
+        assert!(presses_at(&ev).is_empty(), "{ev:?}");
+        // The same curl with the joint seen beside where the finger sat rather than nearer the
+        // typist (a reach along the row): the short descent is no press.
+        let dv = SHORT_CURL_C[46].unwrap().1[1] - SHORT_CURL_C[22].unwrap().1[1];
+        let beside: Vec<_> = SHORT_CURL_C
+            .iter()
+            .enumerate()
+            .map(|(i, s)| s.map(|(h, q)| (h, if i >= 38 { [q[0], q[1] - dv] } else { q })))
+            .collect();
+        let ev = run_track_on("ansi-tkl", PressParams::default(), l3, &beside);
+        assert!(presses_at(&ev).is_empty(), "{ev:?}");
+    }
+
     /// The top of the two thumbs in the simulated `resting-hands` clip (frames 70–125 of its
     /// trace, named `L1`): both rest on the space bar, touching, as one silhouette whose top
     /// reads −2.5…−3.8 mm (true 0). The right thumb lifts behind the left one and presses
@@ -2334,6 +2542,55 @@ mod tests {
         ] {
             assert!(with(bad).validate().is_err(), "{bad:?}");
         }
+        let r = CurledReach::default();
+        for (bad, field) in [
+            (
+                CurledReach {
+                    toward_mm: -1.0,
+                    ..r
+                },
+                "toward_mm",
+            ),
+            (
+                CurledReach {
+                    toward_mm: f64::NAN,
+                    ..r
+                },
+                "toward_mm",
+            ),
+            (
+                CurledReach {
+                    stroke_mm: 0.0,
+                    ..r
+                },
+                "stroke_mm",
+            ),
+            (
+                CurledReach {
+                    stroke_mm: f64::INFINITY,
+                    ..r
+                },
+                "stroke_mm",
+            ),
+            (CurledReach { back_mm: -0.5, ..r }, "back_mm"),
+            (
+                CurledReach {
+                    back_mm: f64::NAN,
+                    ..r
+                },
+                "back_mm",
+            ),
+        ] {
+            let e = with(KnuckleLanding {
+                reach: Some(bad),
+                ..k
+            })
+            .validate()
+            .unwrap_err()
+            .to_string();
+            assert!(e.contains("reach") && e.contains(field), "{bad:?}: {e}");
+        }
+        assert!(with(KnuckleLanding { reach: None, ..k }).validate().is_ok());
         for slide in [0.0, f64::NAN, f64::INFINITY] {
             let p = PressParams {
                 landing: Some(Landing {
@@ -2372,10 +2629,11 @@ mod tests {
             run(p, &dwell(12.0, 1.0, 1.5), "KeyK").is_empty(),
             "3 mm jitter"
         );
-        // A thumb on Space.
+        // A thumb on Space, its own median rule off (which takes this dwell at +1 mm after a
+        // hover as a press: `a_thumb_that_comes_back_to_rest_on_space_does_not_type`).
         let layout = Layout::builtin("ansi-104").unwrap();
         let (u, v) = layout.key("Space").unwrap().center();
-        let mut det = PressDetector::new(p).unwrap();
+        let mut det = PressDetector::new(PressParams { thumb: None, ..p }).unwrap();
         let mut out = Vec::new();
         for (i, &h) in dwell(12.0, 1.0, 0.3).iter().enumerate() {
             let s = TipSample {
@@ -2737,7 +2995,9 @@ mod tests {
         // The `k` lands where the finger last sat still, within 9.5 mm of its rest, which is
         // what an uncurl over the home key does too; but the finger has pressed `i` since it
         // rested there and its dwell lies below that rest, so it came back to press. Its
-        // knuckle comes down 6.8 mm: the printed keyboard's 6, not 7.
+        // knuckle comes down 6.8 mm: the printed keyboard's 6, not 7 (nor the 5 of a curled
+        // reach, off here: the finger sat still on `i` after pressing it, and `k` lies nearer
+        // the typist, which is also a reach).
         let finger = Finger::new(Hand::Right, 3);
         let track: Vec<_> = PRINTED_HOME_K.iter().map(|&s| Some(s)).collect();
         let codes =
@@ -2755,6 +3015,7 @@ mod tests {
         assert_eq!(
             codes(with(KnuckleLanding {
                 stroke_mm: 7.0,
+                reach: None,
                 ..k
             })),
             ["KeyI"]
