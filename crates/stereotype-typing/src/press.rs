@@ -278,9 +278,9 @@ pub struct KnuckleLanding {
 }
 
 /// The exception a [`KnuckleLanding`] makes for a finger that curls toward the typist: its dwell
-/// lies nearer the typist (layout `+v`) than where the finger last sat still, by
-/// `toward_mm` or more, and it then needs a descent of only `stroke_mm` and may have moved
-/// `back_mm` away from the typist since the top of its descent.
+/// lies nearer the typist (layout `+v`) than where the finger last sat still (where its rest
+/// level was last taken), by `toward_mm` or more, and it then needs a descent of only
+/// `stroke_mm` and may have moved `back_mm` away from the typist since the top of its descent.
 ///
 /// A finger curling from its home key onto the bottom row shows its pad (or the side of
 /// its tip) over the key first, and then its middle joint, which comes down with the press
@@ -289,9 +289,10 @@ pub struct KnuckleLanding {
 /// with the seen point 9.2 mm farther from the typist than at the top; far-camera's, of the
 /// same pangram, 5.6–6.3 mm. The guards that the rule relaxes are for a finger uncurling back
 /// over its home key, which dwells where it sat (not nearer the typist), and for the hovers
-/// that follow. Measured on 40 simulated clips and 16 more not used to choose it, nothing
-/// changes; on the eight pangrams these two `c` are typed (F1 0.965 → 0.968), and no false
-/// press (docs/bench/2026-12-13-typing.md).
+/// that follow. Measured on 40 simulated clips, nothing changes; on the eight pangrams these
+/// two `c` are typed (F1 0.965 → 0.968); on 16 clips not used to choose it, one more press
+/// (F1 0.904 → 0.910 on one set, the other unchanged); no false press anywhere
+/// (docs/bench/2026-12-13-typing.md).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CurledReach {
     /// How much nearer the typist the newest point must lie than where the finger last sat
@@ -343,24 +344,27 @@ impl Default for KnuckleLanding {
 /// lower than the level (a thumb that rests on the space bar reads as low as one pressing it).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ThumbPress {
-    /// The median must go below this height (mm; default +1.5), or this much below the thumb's
-    /// rest level when that is below the key tops. A thumb's silhouette top is its side, above
+    /// The median must go below this height (mm; default +1.5), or a press depth below the
+    /// thumb's rest level when that lies lower (with [`PressParams::rest_relative`]; on a
+    /// thumb that rests at +0.6, −0.4 mm). A thumb's silhouette top is its side, above
     /// the pad: on the eight simulated pangrams a thumb holding Space down (true −4 mm) reads
     /// a median of 2.0 mm above its pad (p90 3.6 mm), and some presses read 0…+2 mm
     /// throughout, which a level of −0.5 missed (a Space each in dim-light, fast-typist and
     /// noisy-webcam). A resting thumb reads as low (0.6 mm above its pad, p90 1.6): the hover
-    /// it must come down from, not the level, keeps it from typing. Measured on 40 simulated
-    /// clips (five seed sets): −0.5 → +1.5 raises F1 0.936 → 0.941 and lowers CER 12.3 →
-    /// 11.3 % with no false press more; +0.5 finds fewer, +2.0 the same, +2.5 one fewer
-    /// (docs/bench/2026-12-13-typing.md).
+    /// it must come down from, and the level taken from its rest, keep it from typing.
+    /// Measured on 40 simulated clips (five seed sets): −0.5 → +1.5 raises F1 0.936 → 0.941
+    /// and lowers CER 12.3 → 11.3 % with no false press more; +0.5 finds fewer, +2.0 the same,
+    /// +2.5 one fewer; on 16 clips not used to choose it, F1 0.882 → 0.904 and 0.891 → 0.902
+    /// on its two sets, again with no false press more (docs/bench/2026-12-13-typing.md).
     pub level_mm: f64,
     /// How far above the press level the thumb must have hovered within
     /// [`PressParams::stroke_window_ms`] (mm; default 8: thumbs hover at 10 mm or more), the
     /// hover taken as the highest 5-sample median, i.e. a height held for three samples in
     /// five, which a tip jumping between silhouette points does not reach.
     pub stroke_mm: f64,
-    /// The press is released when the median rises above this height (mm; default 3.0, with
-    /// the rest level added as for `level_mm`); the next needs the median above
+    /// The press is released when the median rises above this height (mm; default 3.0), or as
+    /// far above the level as this lies above `level_mm` when the level is taken from a lower
+    /// rest; the next needs the median above
     /// `level_mm + stroke_mm / 2` first (one stroke, one press).
     pub release_mm: f64,
 }
