@@ -47,6 +47,7 @@ mod error;
 pub mod event;
 pub mod keys;
 pub mod landmarks;
+pub mod motion;
 pub mod overlay;
 pub mod press;
 pub mod profile;

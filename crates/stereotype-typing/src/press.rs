@@ -1306,7 +1306,17 @@ impl PressDetector {
         });
         // A landing is confirmed by its dwell, a thumb's press by its median, a press below
         // the keys by `confirm_ms`.
+        let thumb_release = p.thumb.filter(|_| {
+            s.finger.digit == 1 && matches!(p.keyboard, KeyboardKind::Mechanical { .. })
+        });
         let (release_above, by_median, confidence) = match (landed, thumb) {
+            // A thumb lets its key up as its median says, however the press was seen: its
+            // single readings jump by 2–4 mm while it holds the key down.
+            _ if confirmed && let Some(t) = thumb_release => (
+                Some(thumb_level(&t) + t.release_mm - t.level_mm),
+                true,
+                confidence,
+            ),
             _ if confirmed => (None, false, confidence),
             (Some(l), _) => (Some(st.still.1 + l.spread_mm), false, 0.5),
             (None, Some(t)) => (Some(thumb_level(&t) + t.release_mm - t.level_mm), true, 0.5),
@@ -1567,9 +1577,12 @@ mod tests {
 
     /// A thumb's tip read at its flank for one frame in the middle of a Space press (the
     /// simulated `dim-light-s32`, the left thumb's name on the right thumb's tip, frames
-    /// 63–80): the spike to +2.6 mm lets the key up, and the readings back at −4 mm are the
-    /// same press, not a second one (before the stroke counted only what came after a
-    /// release, it typed two spaces).
+    /// 63–80): the spike to +2.6 mm neither lets the key up nor starts a second press. A
+    /// thumb lets its key up by its median of three however the press was seen (before, a
+    /// press below the keys let up at the first raw reading above them: the spike released
+    /// it, and the stroke counted only after a release kept the readings back at −4 mm from
+    /// typing a second space; with the hand's motion followed, the same clip's other Space,
+    /// its readings jumping between +0.5 and −3.4 mm, typed twice).
     #[test]
     fn a_one_frame_release_spike_is_not_a_second_press() {
         let h = [
@@ -1578,12 +1591,27 @@ mod tests {
         ];
         let ev = thumb_on_space(PressParams::default(), &h);
         let kinds: Vec<_> = ev.iter().map(|e| (e.kind, e.frame)).collect();
-        // Two samples below −1 mm (frames 72, 73): pressed at index 10; the spike releases at
-        // index 12; nothing after.
+        // Two samples below −1 mm (frames 72, 73): pressed at index 10; released when the
+        // median of three rises above the thumb's release level (+3 mm: 3.0, 8.0, 10.0 at
+        // index 20), not at the spike; nothing else.
         assert_eq!(
             kinds,
-            [(EventKind::Press, 10), (EventKind::Release, 12)],
+            [(EventKind::Press, 10), (EventKind::Release, 20)],
             "{ev:?}"
+        );
+        // Released at the first raw reading above the keys, the spike let the key up.
+        let raw = thumb_on_space(
+            PressParams {
+                thumb: None,
+                ..PressParams::default()
+            },
+            &h,
+        );
+        let raw: Vec<_> = raw.iter().map(|e| (e.kind, e.frame)).collect();
+        assert_eq!(
+            raw,
+            [(EventKind::Press, 10), (EventKind::Release, 12)],
+            "{raw:?}"
         );
         // A real second press by the same finger comes after a stroke of its own.
         let mut twice = h[..13].to_vec();

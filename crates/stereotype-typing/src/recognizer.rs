@@ -1,10 +1,10 @@
 //! The whole recogniser: stereo frames in, key events out.
 //!
 //! ```text
-//! frame ─► rectify (ROI) ─► fingertips (frontier points) ─► identities (tracker)
-//!   │                                                          │
-//!   └─(first frame) register keyboard (plane + layout)         ▼
-//!                                        press state machine ─► key events
+//! frame ─► rectify (ROI) ─► fingertips (frontier points) ─► hand motion ─► identities
+//!   │                                                                          │
+//!   └─(first frame) register keyboard (plane + layout)                         ▼
+//!                                                        press state machine ─► key events
 //! ```
 //! The first frame is rectified whole and registers the keyboard; from then on only the rows
 //! and columns where the keyboard and hands up to [`RecognizerParams::roi_height_mm`] above it
@@ -12,17 +12,19 @@
 
 use std::path::Path;
 
+use nalgebra::Point3;
 use stereotype_calib::Rig;
 use stereotype_core::{Image, Rect, Rgb8, Size};
-use stereotype_layout::{Finger, Layout};
+use stereotype_layout::{Finger, Hand, Layout};
 
 use crate::TypingError;
 use crate::adapt::{AdaptParams, HeightReference};
 use crate::event::KeyEvent;
 use crate::landmarks::{FusedTip, HandSource, LandmarkParams, LandmarkTip, LandmarkTips, fuse};
+use crate::motion::{ContourMotion, MotionParams};
 use crate::press::{PressDetector, PressParams, PressVerifier, TipSample, VerifierView};
 use crate::profile::PressThresholds;
-use crate::rectify::StereoRectifier;
+use crate::rectify::{StereoGeometry, StereoRectifier};
 use crate::register::{
     Drift, DriftParams, KeyboardDrift, KeyboardPose, Registration, RegistrationParams,
     register_keyboard,
@@ -43,6 +45,9 @@ pub struct RecognizerParams {
     pub tips: TipParams,
     /// Finger identities.
     pub track: TrackParams,
+    /// Each hand's motion between frames, which moves its fingers' tracks before they are
+    /// matched to the new tips; `None` tracks each finger on its own (default on).
+    pub motion: Option<MotionParams>,
     /// Per-finger height reference.
     pub adapt: AdaptParams,
     /// Key travel of a mechanical keyboard (mm; 0 = default 4).
@@ -72,6 +77,7 @@ impl Default for RecognizerParams {
             drift: Some(DriftParams::default()),
             tips: TipParams::default(),
             track: TrackParams::default(),
+            motion: Some(MotionParams::default()),
             adapt: AdaptParams::default(),
             travel_mm: 0.0,
             press: None,
@@ -122,6 +128,7 @@ pub struct Recognizer {
     reregister: bool,
     tips: TipDetector,
     tracker: FingerTracker,
+    motion: Option<ContourMotion>,
     press: Option<PressDetector>,
     /// Waits here until the press detector exists (after registration).
     verifier: Option<Box<dyn PressVerifier>>,
@@ -149,6 +156,7 @@ impl Recognizer {
         let rectifier = StereoRectifier::new(rig, size)?;
         let tips = TipDetector::new(params.tips)?;
         let tracker = FingerTracker::new(params.track, &layout)?;
+        let motion = params.motion.map(ContourMotion::new).transpose()?;
         if let Some(p) = &params.press {
             p.validate()?;
         }
@@ -176,6 +184,7 @@ impl Recognizer {
             reregister: false,
             tips,
             tracker,
+            motion,
             press: None,
             verifier: None,
             heights: None,
@@ -512,6 +521,9 @@ impl Recognizer {
                     h.reset();
                 }
                 self.tracker = FingerTracker::new(self.params.track, &self.layout)?;
+                if let Some(m) = self.motion.as_mut() {
+                    m.reset();
+                }
                 if let Some(t) = self.landmarks.as_mut() {
                     t.set_pose(&pose);
                 }
@@ -548,6 +560,9 @@ impl Recognizer {
                 .to_vec(),
             _ => Vec::new(),
         };
+        if source != HandSource::Landmarks {
+            self.follow_hands(roi, &geometry, pose);
+        }
         let mut chosen: [Option<Tip>; 10] = [None; 10];
         match source {
             HandSource::Depth => {
@@ -595,6 +610,44 @@ impl Recognizer {
             }
         }
         Ok((chosen, tips, marks))
+    }
+
+    /// Moves each hand's tracks by how far its upper contour moved since the last frame
+    /// ([`crate::motion`]), then keeps this frame's contour for the next.
+    fn follow_hands(&mut self, roi: Rect, geometry: &StereoGeometry, pose: &KeyboardPose) {
+        let Some(motion) = self.motion.as_mut() else {
+            return;
+        };
+        let mp = *motion.params();
+        let contour = self.tips.contour();
+        let finger_px = self.params.tips.finger_width_mm * geometry.f
+            / pose.cam_from_keyboard.translation.z.max(1.0);
+        // Where a pixel's ray meets the plane 10 mm above the keys (about where a hovering
+        // fingertip's centre lies): the layout point a tip seen there lies over.
+        let up = pose.up();
+        let o = pose.cam_from_keyboard.translation;
+        let on_plane = |x: f64, y: f64| {
+            let ray = geometry.ray(x, y);
+            let den = up.dot(&ray);
+            let t = (up.dot(&o) + 10.0) / den;
+            (den.abs() > 1e-9 && t > 0.0).then(|| pose.to_keyboard(&Point3::from(ray * t)))
+        };
+        for hand in [Hand::Left, Hand::Right] {
+            let Some((cols, at)) = self.tracker.hand_extent(hand, mp.recent_frames) else {
+                continue;
+            };
+            let mid = 0.5 * (cols[0] + cols[1]);
+            let half = (0.5 * (cols[1] - cols[0]) + mp.margin_fingers * finger_px)
+                .max(0.5 * mp.min_width_fingers * finger_px);
+            let Some([dx, dy]) = motion.shift(contour, [roi.x, roi.y], [mid - half, mid + half])
+            else {
+                continue;
+            };
+            if let (Some(a), Some(b)) = (on_plane(at[0], at[1]), on_plane(at[0] + dx, at[1] + dy)) {
+                self.tracker.move_hand(hand, [b[0] - a[0], b[1] - a[1]]);
+            }
+        }
+        motion.end_frame(contour, [roi.x, roi.y]);
     }
 
     fn detect(&mut self, frame: &StereoFrame, pose: &KeyboardPose) -> Result<(), TypingError> {

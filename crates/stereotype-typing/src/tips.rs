@@ -571,8 +571,8 @@ impl TipDetector {
         }
     }
 
-    /// The hands' upper contour in the left view (sub-pixel rows, NaN = no skin).
-    fn contour(&mut self) {
+    /// Finds the hands' upper contour in the left view (sub-pixel rows, NaN = no skin).
+    fn trace_contour(&mut self) {
         let sc = if self.smooth {
             &self.smooth_l
         } else {
@@ -639,7 +639,7 @@ impl TipDetector {
             }
         }
         self.footprint(geometry, pose, layout, roi);
-        self.contour();
+        self.trace_contour();
         self.tips.clear();
         let w = ((p.finger_width_mm * 0.4 * self.px_per_mm).round() as usize).max(2);
         let mut minima = std::mem::take(&mut self.minima);
@@ -660,6 +660,14 @@ impl TipDetector {
         self.minima = minima;
         self.costs = costs;
         &self.tips
+    }
+
+    /// The hands' upper contour of the last [`Self::detect`]: per column of its region of
+    /// interest (the first at the ROI's left edge), the first skin row in the left view
+    /// (sub-pixel, ROI rows), NaN where the column has none over the keyboard.
+    #[must_use]
+    pub fn contour(&self) -> &[f64] {
+        &self.ytop
     }
 
     fn tip_at(

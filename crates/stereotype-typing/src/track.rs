@@ -7,7 +7,9 @@
 //! (constant velocity from its track, or, for a finger not seen for a while, its touch-typing
 //! home key), plus a penalty when two of the fingers 2–5 come out in the wrong left-to-right
 //! order, plus a weak pull toward each finger's touch-typing home beyond one key's reach.
-//! Fingers without a tip are simply unobserved this frame.
+//! Fingers without a tip are simply unobserved this frame. When the hand's own motion since
+//! the last frame is known ([`crate::motion`]), [`FingerTracker::move_hand`] moves its tracks
+//! by it first, so the predictions follow a hand that jumps by a finger pitch.
 
 use stereotype_layout::{Finger, Hand, Layout, home_code};
 
@@ -121,6 +123,8 @@ impl TrackParams {
 #[derive(Clone, Copy, Debug, Default)]
 struct Track {
     pos: [f64; 2],
+    /// Where the last tip lay in the rectified left image (px).
+    px: [f64; 2],
     vel: [f64; 2],
     last: Option<usize>,
     radius: Option<f64>,
@@ -132,6 +136,8 @@ pub struct FingerTracker {
     params: TrackParams,
     tracks: [Track; 10],
     home: [Option<[f64; 2]>; 10],
+    /// The frame of the last [`FingerTracker::update`].
+    last_frame: Option<usize>,
 }
 
 fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
@@ -164,6 +170,7 @@ impl FingerTracker {
             params,
             tracks: [Track::default(); 10],
             home,
+            last_frame: None,
         })
     }
 
@@ -298,6 +305,7 @@ impl FingerTracker {
             }
         }
         let out = best.1;
+        self.last_frame = Some(frame);
         for (i, a) in out.iter().enumerate() {
             if let Some(j) = *a {
                 let t = &mut self.tracks[i];
@@ -311,12 +319,48 @@ impl FingerTracker {
                     _ => t.vel = [0.0, 0.0],
                 }
                 t.pos = pos;
+                t.px = tips[j].left_px;
                 t.last = Some(frame);
                 let r = tips[j].radius_mm;
                 t.radius = Some(t.radius.map_or(r, |old| 0.9 * old + 0.1 * r));
             }
         }
         out
+    }
+
+    /// The image columns spanned by the last tips of the fingers of `hand` seen in the last
+    /// `recent` updates, and the mean of the tips the last update gave it (rectified left
+    /// image, px); `None` when the last update gave it none.
+    #[must_use]
+    pub fn hand_extent(&self, hand: Hand, recent: usize) -> Option<([f64; 2], [f64; 2])> {
+        let base = if hand == Hand::Left { 0 } else { 5 };
+        let last = self.last_frame?;
+        let mut cols = [f64::INFINITY, f64::NEG_INFINITY];
+        let (mut sum, mut n) = ([0.0, 0.0], 0.0);
+        for t in &self.tracks[base..base + 5] {
+            let Some(seen) = t.last else { continue };
+            if !t.px.iter().all(|c| c.is_finite()) || last - seen > recent {
+                continue;
+            }
+            cols = [cols[0].min(t.px[0]), cols[1].max(t.px[0])];
+            if seen == last {
+                sum = [sum[0] + t.px[0], sum[1] + t.px[1]];
+                n += 1.0;
+            }
+        }
+        (n > 0.0).then(|| (cols, [sum[0] / n, sum[1] / n]))
+    }
+
+    /// Moves the tracks of `hand` by `by` (layout mm): the whole hand moved that much since
+    /// the last update ([`crate::motion`]), so every one of its fingers — seen then or not — is
+    /// predicted that far on, and a track's velocity keeps only its finger's own motion.
+    pub fn move_hand(&mut self, hand: Hand, by: [f64; 2]) {
+        let base = if hand == Hand::Left { 0 } else { 5 };
+        for t in &mut self.tracks[base..base + 5] {
+            if t.last.is_some() {
+                t.pos = [t.pos[0] + by[0], t.pos[1] + by[1]];
+            }
+        }
     }
 
     /// The smoothed fingertip radius of finger `i` (`Finger::ALL` order), once seen.
@@ -381,6 +425,86 @@ mod tests {
         let c = tr.update(2, &one);
         assert_eq!(c[Finger::new(Hand::Right, 2).index()], Some(0));
         assert_eq!(c.iter().filter(|x| x.is_some()).count(), 1);
+    }
+
+    /// fast-typist-s82, frames 33–35 (the tips the detector found): the right hand, its
+    /// pinky holding right Shift, jumps toward `p` by 20 mm left and 17 mm up in one frame,
+    /// about one finger pitch, and its pinky by 47 mm. Each finger's own track then lies
+    /// nearer its neighbour's new tip, so alone they hand the names on by one finger (the
+    /// middle finger's name on the index tip, and so on, the index tip left over); moved by
+    /// the hand's motion first ([`FingerTracker::move_hand`], as [`crate::motion`] measures
+    /// it), every finger keeps its name.
+    #[test]
+    fn a_hand_that_jumps_by_a_finger_pitch_keeps_its_names_when_moved_first() {
+        let layout = Layout::builtin("ansi-104").unwrap();
+        let right = |d: u8| Finger::new(Hand::Right, d).index();
+        let before = [(181.0, 86.0), (200.0, 86.0), (219.0, 86.0), (258.0, 95.0)];
+        let after = [
+            (137.0, 104.0),
+            (159.0, 70.0),
+            (179.0, 70.0),
+            (198.0, 70.0),
+            (218.0, 65.0),
+        ];
+        let run = |moved: bool| {
+            let mut tr = FingerTracker::new(TrackParams::default(), &layout).unwrap();
+            // From the home keys to where the fingers were before the jump, in ten frames.
+            let home: Vec<[f64; 2]> = (2..=5).map(|d| tr.home[right(d)].unwrap()).collect();
+            for f in 0..=10 {
+                let w = f as f64 / 10.0;
+                let tips: Vec<Tip> = before
+                    .iter()
+                    .zip(&home)
+                    .map(|(&(u, v), h)| tip(h[0] + w * (u - h[0]), h[1] + w * (v - h[1])))
+                    .collect();
+                let a = tr.update(f, &tips);
+                for (j, d) in (2..=5).enumerate() {
+                    assert_eq!(a[right(d)], Some(j), "frame {f} R{d} {a:?}");
+                }
+            }
+            if moved {
+                tr.move_hand(Hand::Right, [-20.0, -17.0]);
+            }
+            let tips: Vec<Tip> = after.iter().map(|&(u, v)| tip(u, v)).collect();
+            tr.update(11, &tips)
+        };
+        let alone = run(false);
+        assert_eq!(alone[right(2)], Some(2), "{alone:?}");
+        assert_eq!(alone[right(4)], Some(4), "{alone:?}");
+        let moved = run(true);
+        for d in 2..=5 {
+            assert_eq!(moved[right(d)], Some(usize::from(d) - 1), "R{d}: {moved:?}");
+        }
+    }
+
+    #[test]
+    fn a_hands_extent_is_that_of_its_recently_seen_tips() {
+        let layout = Layout::builtin("ansi-104").unwrap();
+        let mut tr = FingerTracker::new(TrackParams::default(), &layout).unwrap();
+        assert_eq!(tr.hand_extent(Hand::Right, 10), None);
+        let at = |u: f64, v: f64, x: f64| Tip {
+            left_px: [x, 250.0],
+            ..tip(u, v)
+        };
+        let j = key_centre(&layout, "KeyJ");
+        let l = key_centre(&layout, "KeyL");
+        tr.update(0, &[at(j[0], j[1], 340.0), at(l[0], l[1], 390.0)]);
+        assert_eq!(
+            tr.hand_extent(Hand::Right, 10),
+            Some(([340.0, 390.0], [365.0, 250.0]))
+        );
+        assert_eq!(tr.hand_extent(Hand::Left, 10), None);
+        // Only the index finger is seen next: the ring finger's last tip still widens the
+        // hand for ten frames, and the mean is that of this frame's tips.
+        tr.update(1, &[at(j[0], j[1], 342.0)]);
+        assert_eq!(
+            tr.hand_extent(Hand::Right, 10),
+            Some(([342.0, 390.0], [342.0, 250.0]))
+        );
+        assert_eq!(
+            tr.hand_extent(Hand::Right, 0),
+            Some(([342.0, 342.0], [342.0, 250.0]))
+        );
     }
 
     /// resting-hands (2 s), simplified: the left hand rests on `a`, `s`, `f` (and the thumb

@@ -378,3 +378,96 @@ fn a_camera_that_moves_is_registered_again() {
     let right = (s.matched as f64 * s.key_accuracy).round() as usize;
     assert!(right <= 1, "{s:?} typed {text:?} with the pose held");
 }
+
+/// The share of the recogniser's fingertip samples on the recording in `dir` that lie
+/// nearer another finger's true fingertip than 12 mm from their own (a finger's name on
+/// another finger's tip), and the run's score.
+fn wrong_names(dir: &std::path::Path, params: RecognizerParams) -> (f64, Run) {
+    let truth: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap()).unwrap();
+    let true_tips = |frame: usize| -> Vec<(String, [f64; 2])> {
+        truth["frames"][frame]["fingertips"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|t| {
+                let p = &t["kb_mm"];
+                (
+                    t["finger"].as_str().unwrap().to_string(),
+                    [p[0].as_f64().unwrap(), p[1].as_f64().unwrap()],
+                )
+            })
+            .collect()
+    };
+    let rig = stereotype_calib::read_rig(dir.join("rig.yaml")).unwrap();
+    let layout = stereotype_layout::Layout::load(dir.join("layout.json")).unwrap();
+    let mut src = RecordingSource::open(dir).unwrap();
+    let mut rec = Recognizer::new(&rig, src.size(), layout.clone(), params).unwrap();
+    let mut frame = StereoFrame::default();
+    let mut events = Vec::new();
+    let (mut seen, mut wrong) = (0usize, 0usize);
+    while src.next_frame(&mut frame).unwrap() {
+        events.extend_from_slice(rec.process(&frame).unwrap());
+        let tips = true_tips(frame.index);
+        for s in rec.report().samples.iter().filter(|s| s.valid) {
+            let d = |p: [f64; 2]| (p[0] - s.pos_mm[0]).hypot(p[1] - s.pos_mm[1]);
+            let own = tips
+                .iter()
+                .find(|(f, _)| *f == s.finger.to_string())
+                .map(|t| d(t.1))
+                .unwrap();
+            let nearest = tips.iter().map(|t| d(t.1)).fold(f64::INFINITY, f64::min);
+            seen += 1;
+            if own > 12.0 && nearest < own {
+                wrong += 1;
+            }
+        }
+    }
+    let mut text = TextBuilder::default();
+    for e in &events {
+        text.apply(e, &layout);
+    }
+    let t = Truth::read(dir.join("truth.json")).unwrap();
+    let score = score(&events, text.text(), &t, 80.0);
+    let run = Run {
+        score,
+        text: text.text().to_string(),
+        truth: t.text,
+        corner_error_mm: f64::NAN,
+    };
+    (wrong as f64 / seen.max(1) as f64, run)
+}
+
+/// `fast-typist`, 3 s: the right hand jumps between Shift, `p` and the home row by about one
+/// finger pitch a frame, and tracks that follow each finger alone hand the names on by one
+/// finger. Measured on this clip (2026-12-25): with the hand's motion followed
+/// ([`stereotype_typing::motion`]) 2.1 % of the fingertip samples carry another finger's
+/// name, without it 12.7 % (F1 0.875 and CER 0.125 both: the presses lost here are hidden
+/// tips, not names). The assertions: at most 4 % wrong names followed, at least 8 % alone
+/// (the check can fail both ways), and no lower F1 followed.
+#[test]
+fn a_hand_that_jumps_keeps_its_finger_names() {
+    let dir = render("fast-typist", 3.0);
+    let (followed, f) = wrong_names(dir.path(), RecognizerParams::default());
+    let alone_params = RecognizerParams {
+        motion: None,
+        ..RecognizerParams::default()
+    };
+    let (alone, a) = wrong_names(dir.path(), alone_params);
+    assert!(
+        followed <= 0.04,
+        "followed: {:.1} % wrong names, {:?} typed {:?}",
+        followed * 100.0,
+        f.score,
+        f.text
+    );
+    assert!(alone >= 0.08, "alone: {:.1} % wrong names", alone * 100.0);
+    assert!(
+        f.score.f1 >= a.score.f1,
+        "followed {:?} typed {:?}; alone {:?} typed {:?}",
+        f.score,
+        f.text,
+        a.score,
+        a.text
+    );
+}
