@@ -33,7 +33,7 @@
 //! another finger's name.
 
 use stereotype_core::{ImageView, Rgb8};
-use stereotype_layout::{Finger, Layout};
+use stereotype_layout::{Finger, Layout, home_code};
 
 use crate::TypingError;
 use crate::event::{EventKind, KeyEvent};
@@ -281,6 +281,10 @@ pub struct KnuckleLanding {
 /// lies nearer the typist (layout `+v`) than where the finger last sat still (where its rest
 /// level was last taken), by `toward_mm` or more, and it then needs a descent of only
 /// `stroke_mm` and may have moved `back_mm` away from the typist since the top of its descent.
+/// Before the finger has sat still anywhere, its touch-typing home key stands for where it sat
+/// (on main keyboards; a hand over a keypad hovers): a 3-s clip often holds no rest of the
+/// pressing finger (quickstart-s80's `c`, three of the noisy-webcam clips' `c`,
+/// fast-typist-s33's `x`; docs/bench, nineteenth session).
 ///
 /// A finger curling from its home key onto the bottom row shows its pad (or the side of
 /// its tip) over the key first, and then its middle joint, which comes down with the press
@@ -873,6 +877,7 @@ impl FingerState {
         below_rest: bool,
         pos: [f64; 2],
         window_ms: f64,
+        home: Option<[f64; 2]>,
     ) -> bool {
         let Some(&(_, h1)) = self.history[..self.len].last() else {
             return false;
@@ -881,11 +886,16 @@ impl FingerState {
         let stroke = self
             .peak_where(window_ms, |d| d[0].hypot(d[1]) <= k.travel_mm)
             .map_or(f64::NEG_INFINITY, |(peak, _)| peak - h1);
-        // Curled toward the typist from where the finger last sat still: a reach to a lower
-        // row, which may come down less and whose seen point may move back more.
+        // Curled toward the typist from where the finger last sat still (or, before it has
+        // sat anywhere, from its home key): a reach to a lower row, which may come down less
+        // and whose seen point may move back more.
         let (min_stroke, back_mm) = k
             .reach
-            .filter(|r| self.rest_pos.is_some_and(|q| pos[1] - q[1] >= r.toward_mm))
+            .filter(|r| {
+                self.rest_pos
+                    .or(home)
+                    .is_some_and(|q| pos[1] - q[1] >= r.toward_mm)
+            })
             .map_or((k.stroke_mm, k.back_mm), |r| {
                 (k.stroke_mm.min(r.stroke_mm), k.back_mm.max(r.back_mm))
             });
@@ -1238,7 +1248,22 @@ impl PressDetector {
                 let below_rest = rest_level.is_none_or(|r| hi < r);
                 (below_rest && stroke >= l.stroke_mm && hi <= l.max_height_mm)
                     || l.knuckle.is_some_and(|k| {
-                        st.knuckle_landed(&k, l, below_rest, s.pos_mm, p.stroke_window_ms)
+                        // Where a curl toward the typist is measured from before the finger
+                        // has sat still anywhere: its touch-typing home key (main keyboards;
+                        // a hand over a keypad hovers rather than rests on its home).
+                        let home = (!layout.is_numpad())
+                            .then(|| layout.key(home_code(s.finger, false)))
+                            .flatten()
+                            .map(|k| {
+                                let (u, v) = k.center();
+                                [u, v]
+                            });
+                        // One stroke, one press, as below the keys: the descent counts only
+                        // from the finger's last release.
+                        let window = st.released.map_or(p.stroke_window_ms, |(_, t)| {
+                            p.stroke_window_ms.min(t_ms - t - SAME_SAMPLE_MS)
+                        });
+                        st.knuckle_landed(&k, l, below_rest, s.pos_mm, window, home)
                     })
             }
         });
@@ -2332,6 +2357,64 @@ mod tests {
             .collect();
         let ev = run_track_on("ansi-tkl", PressParams::default(), l3, &beside);
         assert!(presses_at(&ev).is_empty(), "{ev:?}");
+    }
+
+    /// The right index finger in the simulated `fast-typist-s43` (frames 50–86 of its trace):
+    /// it presses `n` plainly (−3.5 mm from index 19), lets it up at index 27, rises to +9.9
+    /// and slides back toward `j` at +11, where it dwells: 6 mm nearer the typist than its
+    /// home key, with a descent of more than 5 mm only from before the `n`.
+    const AFTER_N: &[Option<(f64, [f64; 2])>] = &[
+        Some((1.54, [138.60, 78.46])),
+        Some((10.58, [138.21, 78.10])),
+        Some((10.86, [139.94, 77.77])),
+        Some((10.51, [146.85, 75.72])),
+        Some((12.54, [151.93, 67.33])),
+        Some((11.41, [154.49, 64.86])),
+        Some((11.41, [154.49, 64.72])),
+        Some((11.39, [154.49, 64.76])),
+        Some((11.46, [154.45, 64.71])),
+        Some((11.46, [154.49, 64.64])),
+        Some((11.49, [154.49, 64.67])),
+        Some((11.45, [154.49, 64.64])),
+        Some((11.46, [154.51, 67.04])),
+        Some((15.73, [151.72, 76.58])),
+        Some((23.45, [146.23, 82.76])),
+        Some((20.61, [145.83, 87.29])),
+        Some((13.23, [145.21, 85.35])),
+        Some((9.48, [145.95, 86.78])),
+        Some((-1.04, [147.40, 93.87])),
+        Some((-3.45, [147.86, 95.73])),
+        Some((-3.51, [147.64, 95.74])),
+        Some((-3.91, [147.86, 96.02])),
+        Some((-4.03, [147.87, 96.15])),
+        Some((-3.59, [147.49, 95.83])),
+        Some((-3.93, [147.86, 96.10])),
+        Some((-4.22, [147.87, 96.26])),
+        Some((-2.17, [147.42, 95.82])),
+        Some((0.24, [147.43, 96.17])),
+        Some((5.50, [147.48, 98.24])),
+        Some((9.90, [147.59, 97.28])),
+        Some((9.89, [149.05, 92.77])),
+        Some((11.66, [149.40, 82.15])),
+        Some((11.25, [153.68, 75.83])),
+        Some((10.87, [153.71, 74.73])),
+        Some((10.92, [153.71, 74.66])),
+        Some((10.76, [153.71, 74.79])),
+        Some((10.73, [153.71, 74.81])),
+    ];
+
+    #[test]
+    fn a_finger_curled_toward_the_typist_presses_with_a_short_stroke_before_any_rest() {
+        let l3 = Finger::new(Hand::Left, 3);
+        // The same `c` with the finger's sitting over `d` left out: no rest level, and the
+        // curl is measured from the home key (`d`, 6.7 mm farther from the typist).
+        let ev = run_track_on("ansi-tkl", PressParams::default(), l3, &SHORT_CURL_C[23..]);
+        assert_eq!(presses_at(&ev), [(46 - 23, "KeyC".to_string())], "{ev:?}");
+        // The right index finger's hover after a press: its stroke counts from the release, as
+        // below the keys, so the `n` is typed once.
+        let r2 = Finger::new(Hand::Right, 2);
+        let ev = run_track_on("ansi-tkl", PressParams::default(), r2, AFTER_N);
+        assert_eq!(presses_at(&ev), [(19, "KeyN".to_string())], "{ev:?}");
     }
 
     /// The top of the two thumbs in the simulated `resting-hands` clip (frames 70–125 of its
