@@ -2224,10 +2224,26 @@ mod tests {
         let ev = run_track(PressParams::default(), l3, LIFTED_C);
         assert_eq!(presses(&ev), [(30, "KeyC".to_string())], "{ev:?}");
         // Seen over the key only from +20.9 mm on (the frame at +24.8 lost too), it came
-        // down 9.5 mm there: no press, though it came down 15 from its highest point.
+        // down 9.5 mm there: no knuckle press, though it came down 15 from its highest point.
+        // (The track holds no rest, and its dwell lies nearer the typist than `d`, the home
+        // key: the curled reach measured from there types it, so it is turned off here.)
         let mut later = LIFTED_C.to_vec();
         later[23] = None;
-        assert!(presses(&run_track(PressParams::default(), l3, &later)).is_empty());
+        let no_reach = PressParams {
+            landing: Some(Landing {
+                knuckle: Some(KnuckleLanding {
+                    reach: None,
+                    ..KnuckleLanding::default()
+                }),
+                ..Landing::default()
+            }),
+            ..PressParams::default()
+        };
+        assert!(presses(&run_track(no_reach, l3, &later)).is_empty());
+        assert_eq!(
+            presses(&run_track(PressParams::default(), l3, &later)),
+            [(30, "KeyC".to_string())]
+        );
 
         // The uncurl back over the numpad's `4` comes down 13.7 mm within 5 mm of where it
         // dwells at +11…+13, away from where the finger last sat still, but it comes 7.2 mm
