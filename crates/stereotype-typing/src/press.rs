@@ -1939,6 +1939,20 @@ mod tests {
         run_track_on("ansi-104", params, finger, track)
     }
 
+    /// The default press parameters with [`KnuckleLanding::reach`] off.
+    fn without_reach() -> PressParams {
+        PressParams {
+            landing: Some(Landing {
+                knuckle: Some(KnuckleLanding {
+                    reach: None,
+                    ..KnuckleLanding::default()
+                }),
+                ..Landing::default()
+            }),
+            ..PressParams::default()
+        }
+    }
+
     fn run_track_on(
         layout: &str,
         params: PressParams,
@@ -2229,16 +2243,7 @@ mod tests {
         // key: the curled reach measured from there types it, so it is turned off here.)
         let mut later = LIFTED_C.to_vec();
         later[23] = None;
-        let no_reach = PressParams {
-            landing: Some(Landing {
-                knuckle: Some(KnuckleLanding {
-                    reach: None,
-                    ..KnuckleLanding::default()
-                }),
-                ..Landing::default()
-            }),
-            ..PressParams::default()
-        };
+        let no_reach = without_reach();
         assert!(presses(&run_track(no_reach, l3, &later)).is_empty());
         assert_eq!(
             presses(&run_track(PressParams::default(), l3, &later)),
@@ -2351,16 +2356,7 @@ mod tests {
         assert_eq!(presses_at(&ev), [(46, "KeyC".to_string())], "{ev:?}");
         // Without the exception it is too short a descent (12 mm) and moves too far back
         // (5 mm) for a knuckle landing.
-        let no_reach = PressParams {
-            landing: Some(Landing {
-                knuckle: Some(KnuckleLanding {
-                    reach: None,
-                    ..KnuckleLanding::default()
-                }),
-                ..Landing::default()
-            }),
-            ..PressParams::default()
-        };
+        let no_reach = without_reach();
         let ev = run_track_on("ansi-tkl", no_reach, l3, SHORT_CURL_C);
         assert!(presses_at(&ev).is_empty(), "{ev:?}");
         // The same curl with the joint seen beside where the finger sat rather than nearer the
