@@ -32,7 +32,7 @@
 //! let heights = [20.0, 14.0, 8.0, 3.0, 0.0, -2.0, -4.0, -4.0, -2.0, 0.0, 6.0, 15.0];
 //! let mut events = Vec::new();
 //! for (i, h) in heights.iter().enumerate() {
-//!     let s = TipSample { finger, pos_mm: [u, v], height_mm: *h, left_px: [f64::NAN; 2], valid: true };
+//!     let s = TipSample { finger, pos_mm: [u, v], height_mm: *h, left_px: [f64::NAN; 2], reference_mm: 0.0, valid: true };
 //!     det.update(i, i as f64 * 1000.0 / 60.0, &[s], &layout, &mut events);
 //! }
 //! for e in &events {

@@ -116,6 +116,16 @@ pub struct PressParams {
     /// Mechanical presses must go `press_depth_mm` below the finger's own rest level when it
     /// rests below the key tops (default true): a rest misread low is not a press.
     pub rest_relative: bool,
+    /// Whether a finger that has sat still since it was first seen, within
+    /// [`OPENING_REST_MAX_MM`] of the key tops, takes its rest level after
+    /// [`OPENING_REST_SAMPLES`] samples rather than the usual 20 (default true). Hands lie on
+    /// the keys when the recogniser starts; a finger that leaves its home key within the first
+    /// third of a second (before a rest is taken) and comes back onto it otherwise lands at
+    /// the default height reference's −4…−5 mm with no rest to measure the press depth from,
+    /// and types its home key (resting-hands-s93: `d`, `f` and Space as the hands came back
+    /// from an `r`). Measured on 40 simulated clips: false presses 2.78 → 2.42 per 100 keys,
+    /// F1 0.951 → 0.953; on 16 more, 8.87 → 4.95 (docs/bench/2026-12-13-typing.md).
+    pub opening_rest: bool,
     /// Time the press condition must hold, counting each sample for the interval since the
     /// one before it (ms; default 20): two samples at 60 fps, one at 30. A key stays down for
     /// 100 ms or more; a misread tip dips for one frame.
@@ -410,6 +420,7 @@ impl Default for PressParams {
             stroke_window_ms: 400.0,
             settle_ms: Some(100.0),
             rest_relative: true,
+            opening_rest: true,
             confirm_ms: 20.0,
             handover_ms: 50.0,
             landing: Some(Landing::default()),
@@ -620,6 +631,10 @@ pub struct TipSample {
     pub height_mm: f64,
     /// Where the fingertip is in the rectified left image (full-image px; NaN when unknown).
     pub left_px: [f64; 2],
+    /// What the height reference took off the measured height to give `height_mm` (mm; 0
+    /// without one, see [`crate::adapt::HeightReference`]). A finger's rest level is where its
+    /// measurement sits, so when the reference changes the detector moves the rest with it.
+    pub reference_mm: f64,
     /// Whether the finger was seen in this frame (when false, the other fields are ignored).
     pub valid: bool,
 }
@@ -707,6 +722,11 @@ struct FingerState {
     settled_at: Option<f64>,
     /// Where the finger last sat still (mm; see [`FingerState::update_rest`]).
     rest_h: Option<f64>,
+    /// Whether the finger's heights have spread by [`REST_SPREAD_MM`] since it was first seen
+    /// (see [`OPENING_REST_SAMPLES`]).
+    stirred: bool,
+    /// The reference of the finger's last sample (see [`TipSample::reference_mm`]).
+    reference_mm: Option<f64>,
     /// The current run of samples within [`Landing::spread_mm`]: lowest, highest, and the
     /// time it covers (ms).
     still: (f64, f64, f64),
@@ -746,36 +766,59 @@ const MAX_TAP_GAP_MS: f64 = 200.0;
 const REST_SAMPLES: usize = 20;
 /// Largest spread of those samples (mm).
 const REST_SPREAD_MM: f64 = 1.5;
+/// Samples after which a finger that has sat still since it was first seen takes its rest
+/// level ([`PressParams::opening_rest`]; 0.13 s at 60 fps). 8, 10 and 12 were measured on
+/// 16 simulated clips: 4.95, 6.20 and 6.25 false presses per 100 keys.
+pub const OPENING_REST_SAMPLES: usize = 8;
+/// Highest such a rest may read above the key tops (mm): a finger still higher when it is
+/// first seen hovers (a hand over a keypad), and what it does next is measured from no rest.
+pub const OPENING_REST_MAX_MM: f64 = 6.0;
 
 impl FingerState {
-    /// Takes the median of the last [`REST_SAMPLES`] heights as the finger's rest level when
-    /// they span less than [`REST_SPREAD_MM`]: a finger that sits still is resting, and
-    /// where it rests is what its measurement reads at the key tops.
-    fn update_rest(&mut self) {
-        if self.len < REST_SAMPLES {
-            return;
+    /// The median height and the mean position of the last `n` samples, when there are `n`
+    /// and their heights span less than [`REST_SPREAD_MM`].
+    fn still_run(&self, n: usize) -> Option<(f64, [f64; 2])> {
+        if n == 0 || self.len < n {
+            return None;
         }
-        let mut last = [0.0; REST_SAMPLES];
-        for (d, s) in last
-            .iter_mut()
-            .zip(&self.history[self.len - REST_SAMPLES..self.len])
-        {
+        let mut hs = [0.0; HISTORY];
+        let hs = &mut hs[..n];
+        for (d, s) in hs.iter_mut().zip(&self.history[self.len - n..self.len]) {
             *d = s.1;
         }
-        let (lo, hi) = last
+        hs.sort_by(f64::total_cmp);
+        if hs[n - 1] - hs[0] >= REST_SPREAD_MM {
+            return None;
+        }
+        let sum = self.pos_hist[self.len - n..self.len]
             .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &h| {
-                (a.min(h), b.max(h))
-            });
-        if hi - lo < REST_SPREAD_MM {
-            let n = REST_SAMPLES as f64;
-            let sum = self.pos_hist[self.len - REST_SAMPLES..self.len]
-                .iter()
-                .fold([0.0, 0.0], |a, q| [a[0] + q[0], a[1] + q[1]]);
-            self.rest_pos = Some([sum[0] / n, sum[1] / n]);
+            .fold([0.0, 0.0], |a, q| [a[0] + q[0], a[1] + q[1]]);
+        Some((hs[n / 2], [sum[0] / n as f64, sum[1] / n as f64]))
+    }
+    /// Takes the median of the last [`REST_SAMPLES`] heights as the finger's rest level when
+    /// they span less than [`REST_SPREAD_MM`]: a finger that sits still is resting, and
+    /// where it rests is what its measurement reads at the key tops. With `opening`
+    /// ([`PressParams::opening_rest`]), a finger that has sat still low since it was first seen
+    /// takes it after [`OPENING_REST_SAMPLES`].
+    fn update_rest(&mut self, opening: bool) {
+        if opening && self.rest_h.is_none() && !self.stirred && self.len < REST_SAMPLES {
+            match self.still_run(self.len) {
+                None => self.stirred = true,
+                Some((h, pos)) if self.len >= OPENING_REST_SAMPLES => {
+                    if h <= OPENING_REST_MAX_MM {
+                        self.rest_h = Some(h);
+                        self.rest_pos = Some(pos);
+                    } else {
+                        self.stirred = true;
+                    }
+                }
+                Some(_) => {}
+            }
+        }
+        if let Some((h, pos)) = self.still_run(REST_SAMPLES) {
+            self.rest_h = Some(h);
+            self.rest_pos = Some(pos);
             self.pressed_since_rest = false;
-            last.sort_by(f64::total_cmp);
-            self.rest_h = Some(last[REST_SAMPLES / 2]);
         }
     }
     /// Extends the calm run with `h` (the newest sample, at `t_ms`) or starts a new one; marks
@@ -1154,6 +1197,11 @@ impl PressDetector {
             st.thumb_armed = false;
             st.touching = false;
         }
+        // The rest is where the measurement sits: a changed reference moves it in pad heights.
+        if let (Some(r), Some(prev)) = (st.rest_h.as_mut(), st.reference_mm) {
+            *r -= s.reference_mm - prev;
+        }
+        st.reference_mm = Some(s.reference_mm);
         st.last_pos = Some(s.pos_mm);
         st.push(t_ms, s.height_mm, s.pos_mm);
         st.update_calm(t_ms, s.height_mm, p.settle_ms);
@@ -1169,7 +1217,7 @@ impl PressDetector {
             st.thumb_armed = true;
         }
         if st.held.is_none() {
-            st.update_rest();
+            st.update_rest(p.opening_rest);
         }
         let h = s.height_mm;
         if let KeyboardKind::Printed {
@@ -1486,6 +1534,7 @@ mod tests {
             pos_mm,
             height_mm: h,
             left_px: [f64::NAN; 2],
+            reference_mm: 0.0,
             valid: true,
         }
     }
@@ -1837,6 +1886,116 @@ mod tests {
         // Resting on the key top with ±0.8 mm of depth noise: never below −1.0 mm.
         let hs: Vec<f64> = (0..200).map(|i| 0.8 * ((i as f64) * 1.7).sin()).collect();
         assert!(run(PressParams::default(), &hs, "KeyF").is_empty());
+    }
+
+    /// The left index finger of resting-hands-s93 (frames 0–48, measured heights as the pair
+    /// read them): it rests on `f` at −0.8…−1.1 mm, reaches up to press `r` (−2.6…−3.2) and
+    /// comes back down onto `f` at −0.9…−1.2 (its positions here are straight moves between
+    /// the key centres). Through the recogniser's height reference the rest reads −4.9 (the
+    /// default 4-mm offset) until the `r` teaches the reference the key bottom, and then
+    /// −2.0: below the 1-mm press depth.
+    fn reach_and_back() -> (Vec<TipSample>, Layout) {
+        const MEASURED: [f64; 49] = [
+            -0.77, -0.84, -0.79, -0.92, -0.96, -1.07, -0.93, -0.87, -0.91, -1.10, -0.84, -1.06,
+            -0.94, -1.08, -1.05, -0.89, 1.03, 2.00, 4.28, 6.07, 7.62, 7.61, 4.21, 1.37, 0.42,
+            -2.62, -3.19, -3.13, -3.01, -0.54, 0.37, 4.02, 7.49, 7.47, 8.31, 5.05, 4.08, 1.70,
+            0.65, -1.13, -1.14, -0.94, -0.99, -1.11, -1.05, -1.18, -1.15, -1.07, -1.16,
+        ];
+        let layout = Layout::builtin("ansi-104").unwrap();
+        let (f, r) = (centre(&layout, "KeyF"), centre(&layout, "KeyR"));
+        let mut reference = crate::adapt::HeightReference::new(Default::default(), 4.0).unwrap();
+        let finger = Finger::new(Hand::Left, 2);
+        let i = Finger::ALL.iter().position(|&g| g == finger).unwrap();
+        let samples = MEASURED
+            .iter()
+            .enumerate()
+            .map(|(k, &m)| {
+                let h = reference.update(i, k as f64 * 1000.0 / 60.0, m);
+                // Over `r` from frame 20 to 34, moving there and back over five frames.
+                let w = ((k as f64 - 15.0) / 5.0).min((39.0 - k as f64) / 5.0);
+                let w = w.clamp(0.0, 1.0);
+                let pos = [f[0] + w * (r[0] - f[0]), f[1] + w * (r[1] - f[1])];
+                TipSample {
+                    reference_mm: m - h,
+                    ..sample(finger, pos, h)
+                }
+            })
+            .collect();
+        (samples, layout)
+    }
+
+    fn press_codes_of(params: PressParams, samples: &[TipSample], layout: &Layout) -> Vec<String> {
+        let mut det = PressDetector::new(params).unwrap();
+        let mut out = Vec::new();
+        for (k, s) in samples.iter().enumerate() {
+            det.update(k, k as f64 * 1000.0 / 60.0, &[*s], layout, &mut out);
+        }
+        out.iter()
+            .filter(|e| e.kind == EventKind::Press)
+            .map(|e| e.code.clone())
+            .collect()
+    }
+
+    /// A finger that rests from the first frame takes its rest after eight samples, and that
+    /// rest follows the height reference: the `r` is typed and the coming back onto `f` is
+    /// not. Without the early rest there is none when the finger lands back on `f`, which
+    /// reads 1 mm below the key tops and types; with the rest left where it was taken (the
+    /// reference's change not told), the `r` reads only 2 mm below that stale rest for one
+    /// frame and is lost.
+    #[test]
+    fn a_rest_taken_early_follows_the_height_reference() {
+        let (samples, layout) = reach_and_back();
+        assert_eq!(
+            press_codes_of(PressParams::default(), &samples, &layout),
+            ["KeyR"]
+        );
+        let late = PressParams {
+            opening_rest: false,
+            ..PressParams::default()
+        };
+        assert_eq!(press_codes_of(late, &samples, &layout), ["KeyR", "KeyF"]);
+        let untold: Vec<TipSample> = samples
+            .iter()
+            .map(|s| TipSample {
+                reference_mm: 0.0,
+                ..*s
+            })
+            .collect();
+        assert_eq!(
+            press_codes_of(PressParams::default(), &untold, &layout),
+            Vec::<String>::new()
+        );
+    }
+
+    /// The early rest: after [`OPENING_REST_SAMPLES`] still samples, from the first one on,
+    /// and only near the key tops. A finger first seen hovering (numpad-s95's ring finger, at
+    /// +17.7 mm over `5`) or one that has moved by [`REST_SPREAD_MM`] since it was first seen
+    /// waits for the usual 20 still samples.
+    #[test]
+    fn an_early_rest_is_taken_only_from_a_low_still_start() {
+        let rest_after = |heights: &[f64]| {
+            let mut st = FingerState::default();
+            heights
+                .iter()
+                .enumerate()
+                .map(|(k, &h)| {
+                    st.push(k as f64 * 1000.0 / 60.0, h, [0.0, 0.0]);
+                    st.update_rest(true);
+                    st.rest_h
+                })
+                .collect::<Vec<_>>()
+        };
+        let still = |h: f64, n: usize| (0..n).map(move |k| h + 0.5 * (k % 2) as f64);
+        let low = rest_after(&still(-1.0, 10).collect::<Vec<_>>());
+        assert_eq!(low[OPENING_REST_SAMPLES - 2], None);
+        assert_eq!(low[OPENING_REST_SAMPLES - 1], Some(-0.5));
+        let hover = rest_after(&still(17.5, 25).collect::<Vec<_>>());
+        assert_eq!(hover[18], None);
+        assert_eq!(hover[19], Some(18.0), "the usual rest, after 20 samples");
+        let moved: Vec<f64> = [3.0].into_iter().chain(still(-1.0, 25)).collect();
+        let moved = rest_after(&moved);
+        assert_eq!(moved[19], None);
+        assert_eq!(moved[20], Some(-0.5));
     }
 
     /// A resting finger whose rest reads −3.7 mm (below the 1 mm press depth, as a rest
@@ -2768,6 +2927,7 @@ mod tests {
                 pos_mm: [u, v],
                 height_mm: h,
                 left_px: [f64::NAN; 2],
+                reference_mm: 0.0,
                 valid: true,
             };
             det.update(i, i as f64 * 1000.0 / 60.0, &[s], &layout, &mut out);
@@ -2935,6 +3095,7 @@ mod tests {
             pos_mm: [u, v],
             height_mm: h,
             left_px: [f64::NAN; 2],
+            reference_mm: 0.0,
             valid: true,
         };
         let mut det = PressDetector::new(PressParams::default()).unwrap();
@@ -3262,6 +3423,7 @@ mod tests {
                     pos_mm: [u, v],
                     height_mm: *h,
                     left_px: [f64::NAN; 2],
+                    reference_mm: 0.0,
                     valid: true,
                 }],
                 &layout,
@@ -3351,6 +3513,7 @@ mod tests {
                     pos_mm: [u, v],
                     height_mm: *h,
                     left_px: [f64::NAN; 2],
+                    reference_mm: 0.0,
                     valid: true,
                 }],
                 &layout,

@@ -668,6 +668,7 @@ impl Recognizer {
                         pos_mm: t.pos_mm,
                         height_mm: h,
                         left_px: t.left_px,
+                        reference_mm: t.height_mm - h,
                         valid: true,
                     });
                 }
@@ -676,6 +677,7 @@ impl Recognizer {
                     pos_mm: [0.0, 0.0],
                     height_mm: f64::NAN,
                     left_px: [f64::NAN; 2],
+                    reference_mm: 0.0,
                     valid: false,
                 }),
             }

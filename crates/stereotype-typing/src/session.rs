@@ -447,6 +447,7 @@ mod tests {
                 pos_mm: [pos.0, pos.1],
                 height_mm: h,
                 left_px: [0.0; 2],
+                reference_mm: 0.0,
                 valid: true,
             };
             t.frames.push(TraceFrame {
