@@ -127,8 +127,9 @@ pub struct PressParams {
     /// F1 0.951 → 0.953; on 16 more, 8.87 → 4.95 (docs/bench/2026-12-13-typing.md).
     pub opening_rest: bool,
     /// Time the press condition must hold, counting each sample for the interval since the
-    /// one before it (ms; default 20): two samples at 60 fps, one at 30. A key stays down for
-    /// 100 ms or more; a misread tip dips for one frame.
+    /// one before it, and the first sample of a run for one frame interval even after a gap
+    /// (ms; default 20): two samples at 60 fps, one at 30. A key stays down for 100 ms or
+    /// more; a misread tip dips for one frame.
     pub confirm_ms: f64,
     /// A key let up by one finger is not pressed by another within this time (ms; default
     /// 50: three frames at 60 fps). A different finger pressing the key just released is the
@@ -1178,6 +1179,8 @@ impl PressDetector {
     ) {
         let p = self.params;
         let st = &mut self.fingers[i];
+        // Frames since the finger's last sample (1 without a gap).
+        let frames_since = st.missing + 1;
         if st.missing > 0 {
             // A gap breaks a dwell: the finger was not seen holding still.
             st.still = (f64::NAN, f64::NAN, -1.0);
@@ -1344,7 +1347,13 @@ impl PressDetector {
                 st.below_low = h;
                 st.below_low_t = t_ms;
             }
-            st.below_ms += st.interval_ms();
+            // A run's first sample counts one frame, not the gap before it: a tip seen once
+            // after being lost for frames is no press held for all of them.
+            st.below_ms += if st.below_ms > 0.0 {
+                st.interval_ms()
+            } else {
+                st.interval_ms() / frames_since as f64
+            };
         } else {
             st.below_ms = 0.0;
         }
@@ -1996,6 +2005,29 @@ mod tests {
         let moved = rest_after(&moved);
         assert_eq!(moved[19], None);
         assert_eq!(moved[20], Some(-0.5));
+    }
+
+    /// A tip seen for one frame below the keys after two frames unseen is no press: the run's
+    /// first sample counts one frame interval toward `confirm_ms`, not the 50 ms since the
+    /// sample before (the resting-hands pangram's right ring finger, hidden under the hand,
+    /// read −4.0 mm once, between −0.0 and +0.4, and typed `o`). Seen twice, it is one.
+    #[test]
+    fn one_sample_after_a_gap_does_not_confirm_a_press() {
+        let hover = std::iter::repeat_n(5.0, 30);
+        let once: Vec<f64> = hover
+            .clone()
+            .chain([f64::NAN, f64::NAN, -4.0, 0.5, 5.0])
+            .collect();
+        assert!(run(PressParams::default(), &once, "KeyO").is_empty());
+        let twice: Vec<f64> = hover
+            .chain([f64::NAN, f64::NAN, -4.0, -4.0, 0.5, 5.0])
+            .collect();
+        let ev = run(PressParams::default(), &twice, "KeyO");
+        assert_eq!(
+            ev.iter().filter(|e| e.kind == EventKind::Press).count(),
+            1,
+            "{ev:?}"
+        );
     }
 
     /// A resting finger whose rest reads −3.7 mm (below the 1 mm press depth, as a rest
