@@ -782,15 +782,22 @@ impl FingerState {
         if n == 0 || self.len < n {
             return None;
         }
+        let recent = &self.history[self.len - n..self.len];
+        let (lo, hi) = recent
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), s| {
+                (a.min(s.1), b.max(s.1))
+            });
+        if hi - lo >= REST_SPREAD_MM {
+            return None;
+        }
+        // Sorted only for a still run: most calls (a moving finger) stop above.
         let mut hs = [0.0; HISTORY];
         let hs = &mut hs[..n];
-        for (d, s) in hs.iter_mut().zip(&self.history[self.len - n..self.len]) {
+        for (d, s) in hs.iter_mut().zip(recent) {
             *d = s.1;
         }
         hs.sort_by(f64::total_cmp);
-        if hs[n - 1] - hs[0] >= REST_SPREAD_MM {
-            return None;
-        }
         let sum = self.pos_hist[self.len - n..self.len]
             .iter()
             .fold([0.0, 0.0], |a, q| [a[0] + q[0], a[1] + q[1]]);
@@ -1933,16 +1940,14 @@ mod tests {
         (samples, layout)
     }
 
+    /// The codes of the presses a fresh detector types from one finger's `samples` (60 fps).
     fn press_codes_of(params: PressParams, samples: &[TipSample], layout: &Layout) -> Vec<String> {
         let mut det = PressDetector::new(params).unwrap();
         let mut out = Vec::new();
         for (k, s) in samples.iter().enumerate() {
             det.update(k, k as f64 * 1000.0 / 60.0, &[*s], layout, &mut out);
         }
-        out.iter()
-            .filter(|e| e.kind == EventKind::Press)
-            .map(|e| e.code.clone())
-            .collect()
+        press_codes(&out)
     }
 
     /// A finger that rests from the first frame takes its rest after eight samples, and that
@@ -2104,8 +2109,6 @@ mod tests {
         );
     }
 
-    /// `finger` through `track` at 60 fps (built-in ANSI layout): each frame its height and
-    /// position, or `None` where it was not seen.
     /// The frames and codes of the presses among `ev`.
     fn presses_at(ev: &[KeyEvent]) -> Vec<(usize, String)> {
         ev.iter()
@@ -2122,6 +2125,8 @@ mod tests {
             .collect()
     }
 
+    /// `finger` through `track` at 60 fps (built-in ANSI layout): each frame its height and
+    /// position, or `None` where it was not seen.
     fn run_track(
         params: PressParams,
         finger: Finger,
