@@ -375,7 +375,9 @@ pub struct ThumbPress {
     /// How far above the press level the thumb must have hovered within
     /// [`PressParams::stroke_window_ms`] (mm; default 8: thumbs hover at 10 mm or more), the
     /// hover taken as the highest 5-sample median, i.e. a height held for three samples in
-    /// five, which a tip jumping between silhouette points does not reach.
+    /// five, which a tip jumping between silhouette points does not reach. The window counts
+    /// the time the thumb was seen: one hidden under the palm on its way down (up to 1 s) came
+    /// down from the hover it was last seen at.
     pub stroke_mm: f64,
     /// The press is released when the median rises above this height (mm; default 3.0), or as
     /// far above the level as this lies above `level_mm` when the level is taken from a lower
@@ -759,6 +761,14 @@ fn median3(a: f64, b: f64, c: f64) -> f64 {
 /// Less than any frame interval (ms): a window that ends this far after a sample leaves it out.
 const SAME_SAMPLE_MS: f64 = 1.0;
 
+/// Most that one interval between a finger's samples counts as time it was seen (ms; see
+/// [`FingerState::interval_ms`]).
+const MAX_INTERVAL_MS: f64 = 50.0;
+
+/// Longest a thumb may go unseen between its hover and its press (ms; see
+/// [`FingerState::held_peak`]).
+const MAX_UNSEEN_DESCENT_MS: f64 = 1000.0;
+
 /// Longest gap before a printed keyboard's contact across which the tap speed is still
 /// measured (ms; 12 frames at 60 fps): a finger lost between two views while it comes down.
 const MAX_TAP_GAP_MS: f64 = 200.0;
@@ -897,7 +907,7 @@ impl FingerState {
     /// samples is not time the finger was seen down); 16.7 for a first sample.
     fn interval_ms(&self) -> f64 {
         match self.history[..self.len] {
-            [.., (t0, _), (t1, _)] => (t1 - t0).clamp(0.0, 50.0),
+            [.., (t0, _), (t1, _)] => (t1 - t0).clamp(0.0, MAX_INTERVAL_MS),
             _ => 1000.0 / 60.0,
         }
     }
@@ -1015,17 +1025,36 @@ impl FingerState {
     fn peak(&self, window_ms: f64) -> f64 {
         self.peak_until(window_ms, f64::INFINITY)
     }
-    /// The highest 5-sample median whose middle sample lies within `window_ms` of the newest
-    /// (−∞ with fewer than five samples): a level the finger held for three samples in five,
-    /// which a tip jumping between silhouette points for a frame or two does not reach.
+    /// The highest 5-sample median whose middle sample lies within `window_ms` of seen time
+    /// before the newest (−∞ with fewer than five samples): a level the finger held for three
+    /// samples in five, which a tip jumping between silhouette points for a frame or two does
+    /// not reach.
+    ///
+    /// Seen time counts each interval between samples as [`FingerState::interval_ms`] does
+    /// (at most [`MAX_INTERVAL_MS`]): a thumb goes out of sight under the palm as it comes
+    /// down from its hover and is seen again only on the space bar, and the time it was
+    /// hidden is no time it spent down there. Samples before a gap longer than
+    /// [`MAX_UNSEEN_DESCENT_MS`] are out: that hover is too long ago to say where the thumb
+    /// came from.
     fn held_peak(&self, window_ms: f64) -> f64 {
         let hist = &self.history[..self.len];
-        let Some(&(t1, _)) = hist.last() else {
+        if hist.len() < 5 {
             return f64::NEG_INFINITY;
-        };
+        }
+        // Seen time from each sample to the newest, walking back until a gap too long.
+        let mut age = [f64::INFINITY; HISTORY];
+        age[hist.len() - 1] = 0.0;
+        for k in (0..hist.len() - 1).rev() {
+            let dt = hist[k + 1].0 - hist[k].0;
+            if dt > MAX_UNSEEN_DESCENT_MS {
+                break;
+            }
+            age[k] = age[k + 1] + dt.clamp(0.0, MAX_INTERVAL_MS);
+        }
         hist.windows(5)
-            .filter(|w| t1 - w[2].0 <= window_ms)
-            .map(|w| {
+            .enumerate()
+            .filter(|&(k, _)| age[k + 2] <= window_ms)
+            .map(|(_, w)| {
                 let mut v = [w[0].1, w[1].1, w[2].1, w[3].1, w[4].1];
                 v.sort_by(f64::total_cmp);
                 v[2]
@@ -1643,6 +1672,67 @@ mod tests {
             &heights,
         );
         assert!(off.is_empty(), "{off:?}");
+    }
+
+    /// The simulated fast-typist pangram's right thumb (frames 476–524): it hovers at +12 mm,
+    /// goes out of sight under the palm for 26 frames (433 ms) as it comes down, and is seen
+    /// again only on the space bar, at −1.5…−2.1 mm for three frames, before it rises.
+    fn thumb_hidden_on_its_way_down(hidden: usize) -> Vec<Option<(f64, [f64; 2])>> {
+        let mut track = vec![None; 5];
+        track.extend([
+            Some((1.17, [131.86, 110.77])),
+            Some((7.05, [131.77, 108.35])),
+            None,
+            None,
+            None,
+            Some((12.62, [132.47, 107.48])),
+            Some((12.16, [132.49, 106.20])),
+            Some((12.44, [132.56, 105.27])),
+        ]);
+        track.extend(std::iter::repeat_n(None, hidden));
+        track.extend([
+            Some((-1.52, [131.28, 112.33])),
+            Some((-2.08, [132.17, 112.30])),
+            Some((-1.22, [132.20, 112.70])),
+            Some((1.01, [132.63, 112.78])),
+            Some((7.75, [132.71, 112.69])),
+            Some((16.09, [133.16, 110.24])),
+            Some((11.70, [133.23, 113.92])),
+        ]);
+        track
+    }
+
+    #[test]
+    fn a_thumb_hidden_on_its_way_down_presses_when_seen_on_the_space_bar() {
+        let thumb = Finger::new(Hand::Right, 1);
+        let at = |ev: &[KeyEvent]| -> Vec<_> {
+            ev.iter()
+                .map(|e| (e.kind, e.frame, e.code.clone()))
+                .collect()
+        };
+        // Its hover, 450 ms of clock time before the median comes down, is 67 ms of seen
+        // time before it: pressed at the second sample on the bar (the median of 12.44,
+        // −1.52, −2.08), let up when the median passes +3 mm (of 1.01, 7.75, 16.09).
+        let ev = run_track(
+            PressParams::default(),
+            thumb,
+            &thumb_hidden_on_its_way_down(26),
+        );
+        assert_eq!(
+            at(&ev),
+            [
+                (EventKind::Press, 40, "Space".to_string()),
+                (EventKind::Release, 44, "Space".to_string())
+            ]
+        );
+        // Hidden longer than MAX_UNSEEN_DESCENT_MS (70 frames, 1.17 s): where it came from is
+        // not known, and nothing is typed.
+        let long = run_track(
+            PressParams::default(),
+            thumb,
+            &thumb_hidden_on_its_way_down(70),
+        );
+        assert!(long.is_empty(), "{long:?}");
     }
 
     #[test]
