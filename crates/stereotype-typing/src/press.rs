@@ -66,10 +66,38 @@ pub enum KeyboardKind {
         min_tap_speed_mm_s: f64,
         /// Window for the tap speed (ms).
         tap_window_ms: f64,
+        /// How much higher a thumb reads than its pad (mm; default 1.0): its contact height is
+        /// `contact_mm` plus this. The camera sees a thumb from its side, and the top of its
+        /// silhouette lies above the pad: on the simulated printed-keyboard clips a thumb on
+        /// Space (true 0 mm) reads +1.0…+1.4 and missed the 1-mm contact height. Measured on
+        /// ten printed-keyboard clips: 0 → 0.5, 1.0 or 1.5 raises F1 0.923 → 0.957 and lowers
+        /// CER 9.7 → 6.1 %, with no false press more (docs/bench/2026-12-13-typing.md).
+        thumb_lift_mm: f64,
     },
 }
 
 impl KeyboardKind {
+    /// For a printed keyboard, the height below which `finger` touches the paper (mm) and
+    /// the tap-speed window (ms); `None` for keys with travel.
+    fn tap_contact(self, finger: Finger) -> Option<(f64, f64)> {
+        match self {
+            KeyboardKind::Printed {
+                contact_mm,
+                tap_window_ms,
+                thumb_lift_mm,
+                ..
+            } => {
+                let lift = if finger.digit == 1 {
+                    thumb_lift_mm
+                } else {
+                    0.0
+                };
+                Some((contact_mm + lift, tap_window_ms))
+            }
+            KeyboardKind::Mechanical { .. } => None,
+        }
+    }
+
     /// Whether a pad at height `h` is above this keyboard's release level.
     fn is_up(self, h: f64) -> bool {
         match self {
@@ -444,6 +472,7 @@ impl PressParams {
                 release_mm: 3.0,
                 min_tap_speed_mm_s: 40.0,
                 tap_window_ms: 60.0,
+                thumb_lift_mm: 1.0,
             },
             // Paper has no travel: the joint comes down by less than the hover's height (see
             // `KnuckleLanding::stroke_mm`).
@@ -491,6 +520,7 @@ impl PressParams {
                 release_mm,
                 min_tap_speed_mm_s,
                 tap_window_ms,
+                thumb_lift_mm,
             } => {
                 if !(contact_mm.is_finite() && contact_mm > -5.0 && contact_mm < 10.0) {
                     return bad("printed contact_mm", contact_mm, "-5 < value < 10 mm");
@@ -507,6 +537,13 @@ impl PressParams {
                 }
                 if !(tap_window_ms > 0.0 && tap_window_ms <= 500.0) {
                     return bad("tap_window_ms", tap_window_ms, "0 < value ≤ 500 ms");
+                }
+                if !(thumb_lift_mm >= 0.0 && contact_mm + thumb_lift_mm < release_mm) {
+                    return bad(
+                        "thumb_lift_mm",
+                        thumb_lift_mm,
+                        "0 ≤ value < release_mm − contact_mm",
+                    );
                 }
             }
         }
@@ -1259,12 +1296,7 @@ impl PressDetector {
             st.update_rest(p.opening_rest);
         }
         let h = s.height_mm;
-        if let KeyboardKind::Printed {
-            contact_mm,
-            tap_window_ms,
-            ..
-        } = p.keyboard
-        {
+        if let Some((contact_mm, tap_window_ms)) = p.keyboard.tap_contact(s.finger) {
             let touching = h < contact_mm;
             st.tap_speed = match (touching, st.touching) {
                 (true, false) => st.entry_speed(tap_window_ms),
@@ -1362,11 +1394,11 @@ impl PressDetector {
                 (h < level, conf, st.descent_speed(60.0))
             }
             KeyboardKind::Printed {
-                contact_mm,
                 min_tap_speed_mm_s,
                 tap_window_ms,
                 ..
             } => {
+                let contact_mm = p.keyboard.tap_contact(s.finger).map_or(0.0, |c| c.0);
                 // A tap is judged where the pad reaches the paper: it stops dead there, so
                 // the speed a few samples on is the rest's, not the tap's.
                 let v = st.descent_speed(tap_window_ms).max(st.tap_speed);
@@ -3276,6 +3308,45 @@ mod tests {
         assert!(run(PressParams::printed(), &slow, "KeyA").is_empty());
     }
 
+    #[test]
+    fn a_thumb_tap_is_judged_by_where_a_thumb_reads_on_the_paper() {
+        // printed-keyboard-s84's Space as read (frames 68–87): the right thumb comes down
+        // from +14 mm and reads +0.96…+1.23 for the seven frames it is on the paper (true
+        // 0 mm): the top of its silhouette is its side, above the pad.
+        let heights = [
+            14.26, 14.13, 13.67, 13.40, 14.03, 12.70, 12.50, 12.53, 10.21, 6.38, 1.98, 1.02, 1.23,
+            0.99, 1.00, 0.96, 1.15, 1.06, 3.19, 10.14,
+        ];
+        let layout = Layout::builtin("ansi-104").unwrap();
+        let thumb = Finger::new(Hand::Right, 1);
+        let space = centre(&layout, "Space");
+        let presses = |params: PressParams, finger: Finger| -> Vec<(usize, String)> {
+            presses_at(&run_finger(params, finger, &heights, space))
+        };
+        // Its contact height is 1 mm higher than a finger's: on the paper from the first
+        // reading below 2 mm (+1.98, index 10), pressed at the next (`confirm_ms`).
+        assert_eq!(
+            presses(PressParams::printed(), thumb),
+            [(11, "Space".to_string())]
+        );
+        // Without the lift, the first reading below 1 mm is +0.99 (index 13), three frames
+        // after the thumb reached the paper: over the tap window it came down at 20 mm/s by
+        // then, half a tap's speed.
+        let mut no_lift = PressParams::printed();
+        if let KeyboardKind::Printed { thumb_lift_mm, .. } = &mut no_lift.keyboard {
+            *thumb_lift_mm = 0.0;
+        }
+        assert!(presses(no_lift, thumb).is_empty());
+        // The lift is the thumb's: to the tap rule, another finger reading the same has not
+        // touched the paper (it types only by its dwell, the landing rule, switched off here).
+        let no_landing = PressParams {
+            landing: None,
+            ..PressParams::printed()
+        };
+        assert!(presses(no_landing, Finger::new(Hand::Right, 2)).is_empty());
+        assert_eq!(presses(no_landing, thumb), [(11, "Space".to_string())]);
+    }
+
     /// printed-keyboard-s65's Space as read: the right thumb hovers at +10.6…+10.9 mm, is
     /// lost between the views for the seven frames of its descent, and is seen again on the
     /// paper (true 0 mm from frame 63 to 69).
@@ -3613,6 +3684,24 @@ mod tests {
                 "{bad}"
             );
         }
+        // A thumb's contact must stay below the release height (1 + 2 < 3 fails).
+        for bad in [f64::NAN, -0.5, 2.0] {
+            let mut p = PressParams::printed();
+            if let KeyboardKind::Printed { thumb_lift_mm, .. } = &mut p.keyboard {
+                *thumb_lift_mm = bad;
+            }
+            assert!(
+                matches!(
+                    p.validate(),
+                    Err(TypingError::InvalidParam {
+                        name: "thumb_lift_mm",
+                        ..
+                    })
+                ),
+                "{bad}"
+            );
+        }
+        assert!(PressParams::printed().validate().is_ok());
     }
 
     struct Veto;

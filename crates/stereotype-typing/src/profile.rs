@@ -128,17 +128,20 @@ impl PressThresholds {
                 min_stroke_mm,
                 confirm_ms,
             } => {
-                let (tap_window_ms, landing) = match base.keyboard {
-                    KeyboardKind::Printed { tap_window_ms, .. } => (tap_window_ms, base.landing),
-                    KeyboardKind::Mechanical { .. } => {
-                        let printed = PressParams::printed();
-                        match printed.keyboard {
-                            KeyboardKind::Printed { tap_window_ms, .. } => {
-                                (tap_window_ms, printed.landing)
-                            }
-                            KeyboardKind::Mechanical { .. } => (60.0, printed.landing),
-                        }
-                    }
+                // What the profile does not hold comes from `base`, or from the printed
+                // defaults when `base` is for keys with travel.
+                let printed = PressParams::printed();
+                let (kind, landing) = match base.keyboard {
+                    KeyboardKind::Printed { .. } => (base.keyboard, base.landing),
+                    KeyboardKind::Mechanical { .. } => (printed.keyboard, printed.landing),
+                };
+                let (tap_window_ms, thumb_lift_mm) = match kind {
+                    KeyboardKind::Printed {
+                        tap_window_ms,
+                        thumb_lift_mm,
+                        ..
+                    } => (tap_window_ms, thumb_lift_mm),
+                    KeyboardKind::Mechanical { .. } => unreachable!("printed() is printed"),
                 };
                 PressParams {
                     keyboard: KeyboardKind::Printed {
@@ -146,6 +149,7 @@ impl PressThresholds {
                         release_mm,
                         min_tap_speed_mm_s,
                         tap_window_ms,
+                        thumb_lift_mm,
                     },
                     min_stroke_mm,
                     confirm_ms,

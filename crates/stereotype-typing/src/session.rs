@@ -300,6 +300,7 @@ fn candidates(base: &PressParams) -> Vec<PressParams> {
             contact_mm,
             release_mm,
             tap_window_ms,
+            thumb_lift_mm,
             ..
         } => {
             let gap = (release_mm - contact_mm).max(0.5);
@@ -313,6 +314,7 @@ fn candidates(base: &PressParams) -> Vec<PressParams> {
                                     release_mm: contact + gap,
                                     min_tap_speed_mm_s: speed,
                                     tap_window_ms,
+                                    thumb_lift_mm,
                                 },
                                 min_stroke_mm: stroke,
                                 confirm_ms: confirm,
