@@ -802,6 +802,15 @@ const SAME_SAMPLE_MS: f64 = 1.0;
 /// [`FingerState::interval_ms`]).
 const MAX_INTERVAL_MS: f64 = 50.0;
 
+/// Highest a finger may settle for a press from there to count as pushed from a rest on the
+/// keys (mm; see [`FingerState::slid_from_settle`]): resting fingers read −1…+1.
+const PUSH_REST_MAX_MM: f64 = 3.0;
+/// Highest above where it settled such a finger may have been (mm): less than a stroke's
+/// lift (the simulated typists lift 8 mm or more).
+const PUSH_LIFT_MM: f64 = 2.0;
+/// Farthest from where it settled such a press may lie (mm): a third of a key.
+const PUSH_SLIDE_MM: f64 = 6.0;
+
 /// Longest a thumb may go unseen between its hover and its press (ms; see
 /// [`FingerState::held_peak`]).
 const MAX_UNSEEN_DESCENT_MS: f64 = 1000.0;
@@ -875,6 +884,31 @@ impl FingerState {
             self.rest_pos = Some(pos);
             self.pressed_since_rest = false;
         }
+    }
+    /// Whether a press seen at `pos`, with a stroke that counts from where the finger settled
+    /// (the first sample within `window_ms`), is a slide: the finger settled on the keys (no
+    /// higher than [`PUSH_REST_MAX_MM`]), came down from no higher than [`PUSH_LIFT_MM`] above
+    /// where it settled, and lies more than [`PUSH_SLIDE_MM`] from there.
+    ///
+    /// A finger resting on a key that presses it without lifting first pushes down in place.
+    /// One hidden under the hand whose seen point slides along the key tops toward a
+    /// neighbour reads lower as it goes (resting-hands-s113's left middle finger, on `d`,
+    /// read 0 → −3.5 mm over 9 mm while its index finger reached for `t`).
+    fn slid_from_settle(&self, window_ms: f64, pos: [f64; 2]) -> bool {
+        let hist = &self.history[..self.len];
+        let Some(&(t1, _)) = hist.last() else {
+            return false;
+        };
+        let Some(k) = hist
+            .iter()
+            .position(|(t, _)| t1 - t <= window_ms + SAME_SAMPLE_MS)
+        else {
+            return false;
+        };
+        let (h0, q0) = (hist[k].1, self.pos_hist[k]);
+        h0 <= PUSH_REST_MAX_MM
+            && self.peak(window_ms) - h0 <= PUSH_LIFT_MM
+            && (pos[0] - q0[0]).hypot(pos[1] - q0[1]) > PUSH_SLIDE_MM
     }
     /// Extends the calm run with `h` (the newest sample, at `t_ms`) or starts a new one; marks
     /// the finger settled once the run has lasted `settle_ms`.
@@ -1443,7 +1477,13 @@ impl PressDetector {
             && st
                 .stroke(stroke_window)
                 .max(st.peak_until(stroke_window, st.below_low_t) - st.below_low)
-                >= p.min_stroke_mm;
+                >= p.min_stroke_mm
+            // A finger that settled on the keys and never lifted pushes down where it sat: one
+            // that read lower as it slid away is no press.
+            && !(st
+                .settled_at
+                .is_some_and(|t0| t_ms - t0 <= stroke_window + SAME_SAMPLE_MS)
+                && st.slid_from_settle(stroke_window, s.pos_mm));
         // A thumb on keys with travel: the median of three below its level (and a press
         // depth below its rest when that is lower), after coming down from a held hover.
         let thumb_level = |t: &ThumbPress| rest_level.map_or(t.level_mm, |r| r.min(t.level_mm));
@@ -2160,6 +2200,56 @@ mod tests {
     /// A resting finger whose rest reads −3.7 mm (below the 1 mm press depth, as a rest
     /// misread by the default offset does) with ±0.8 mm jitter: no stroke of 3 mm, no press.
     /// Then the same finger strokes 5 mm further down: exactly one press.
+    /// resting-hands-s113's left middle finger (frames 63–90): it lets `e` up, lifts to
+    /// +8.6 mm, comes back onto `d` and sits there (−0.8…+0.8 from frame 72), hidden under the
+    /// hand; then, as the index finger reaches for `t`, its seen point slides 9 mm along the
+    /// key tops toward it and reads down to −3.6 mm. It never pressed `d`.
+    const SLIDE_ON_D: [(f64, [f64; 2]); 28] = [
+        (1.80, [75.74, 58.87]),
+        (3.84, [75.16, 59.79]),
+        (8.11, [75.85, 58.72]),
+        (8.62, [75.97, 58.55]),
+        (7.84, [76.32, 60.04]),
+        (6.49, [77.57, 63.04]),
+        (2.52, [77.84, 68.95]),
+        (1.85, [79.59, 72.63]),
+        (-0.39, [80.02, 76.51]),
+        (0.01, [80.70, 77.50]),
+        (0.66, [80.84, 77.05]),
+        (0.81, [80.86, 76.96]),
+        (0.12, [80.82, 77.48]),
+        (-0.15, [80.74, 77.76]),
+        (-0.09, [80.73, 77.77]),
+        (-0.77, [80.02, 78.29]),
+        (0.23, [80.79, 77.60]),
+        (-0.79, [80.62, 78.33]),
+        (-1.14, [81.77, 77.36]),
+        (-2.10, [82.93, 75.35]),
+        (-2.51, [85.40, 72.79]),
+        (-3.51, [86.75, 70.68]),
+        (-1.48, [88.17, 68.44]),
+        (-2.32, [87.39, 68.95]),
+        (-3.20, [87.91, 69.19]),
+        (-3.62, [88.24, 69.47]),
+        (-1.55, [88.27, 68.00]),
+        (-2.50, [88.28, 68.68]),
+    ];
+
+    #[test]
+    fn a_finger_that_slides_from_where_it_settled_does_not_type() {
+        let finger = Finger::new(Hand::Left, 3);
+        let track: Vec<_> = SLIDE_ON_D.iter().map(|&s| Some(s)).collect();
+        let ev = run_track(PressParams::default(), finger, &track);
+        assert!(ev.is_empty(), "{ev:?}");
+        // The same readings where it sat are a push from the rest on `d`: a press, at −3.51
+        // (index 21), the first reading a stroke (3.5 mm) below the highest median since the
+        // finger settled (+0.66).
+        let q = SLIDE_ON_D[9].1;
+        let in_place: Vec<_> = SLIDE_ON_D.iter().map(|&(h, _)| Some((h, q))).collect();
+        let ev = run_track(PressParams::default(), finger, &in_place);
+        assert_eq!(presses_at(&ev), [(21, "KeyD".to_string())]);
+    }
+
     #[test]
     fn a_low_rest_needs_a_stroke_to_type() {
         let mut hs: Vec<f64> = (0..200)
