@@ -76,28 +76,17 @@ pub enum KeyboardKind {
     },
 }
 
-impl KeyboardKind {
-    /// For a printed keyboard, the height below which `finger` touches the paper (mm) and
-    /// the tap-speed window (ms); `None` for keys with travel.
-    fn tap_contact(self, finger: Finger) -> Option<(f64, f64)> {
-        match self {
-            KeyboardKind::Printed {
-                contact_mm,
-                tap_window_ms,
-                thumb_lift_mm,
-                ..
-            } => {
-                let lift = if finger.digit == 1 {
-                    thumb_lift_mm
-                } else {
-                    0.0
-                };
-                Some((contact_mm + lift, tap_window_ms))
-            }
-            KeyboardKind::Mechanical { .. } => None,
-        }
+/// The height below which `finger` touches a printed keyboard (mm): `contact_mm`, raised by
+/// `thumb_lift_mm` for a thumb (see [`KeyboardKind::Printed`]).
+fn paper_contact(finger: Finger, contact_mm: f64, thumb_lift_mm: f64) -> f64 {
+    if finger.digit == 1 {
+        contact_mm + thumb_lift_mm
+    } else {
+        contact_mm
     }
+}
 
+impl KeyboardKind {
     /// Whether a pad at height `h` is above this keyboard's release level.
     fn is_up(self, h: f64) -> bool {
         match self {
@@ -1330,8 +1319,14 @@ impl PressDetector {
             st.update_rest(p.opening_rest);
         }
         let h = s.height_mm;
-        if let Some((contact_mm, tap_window_ms)) = p.keyboard.tap_contact(s.finger) {
-            let touching = h < contact_mm;
+        if let KeyboardKind::Printed {
+            contact_mm,
+            tap_window_ms,
+            thumb_lift_mm,
+            ..
+        } = p.keyboard
+        {
+            let touching = h < paper_contact(s.finger, contact_mm, thumb_lift_mm);
             st.tap_speed = match (touching, st.touching) {
                 (true, false) => st.entry_speed(tap_window_ms),
                 (true, true) => st.tap_speed,
@@ -1428,11 +1423,13 @@ impl PressDetector {
                 (h < level, conf, st.descent_speed(60.0))
             }
             KeyboardKind::Printed {
+                contact_mm,
                 min_tap_speed_mm_s,
                 tap_window_ms,
+                thumb_lift_mm,
                 ..
             } => {
-                let contact_mm = p.keyboard.tap_contact(s.finger).map_or(0.0, |c| c.0);
+                let contact_mm = paper_contact(s.finger, contact_mm, thumb_lift_mm);
                 // A tap is judged where the pad reaches the paper: it stops dead there, so
                 // the speed a few samples on is the rest's, not the tap's.
                 let v = st.descent_speed(tap_window_ms).max(st.tap_speed);
