@@ -27,10 +27,8 @@ fn text(o: &Output) -> String {
     )
 }
 
-#[test]
-fn guided_session_writes_a_profile_that_later_runs_load() {
-    let d = tempfile::tempdir().unwrap();
-    let p = d.path();
+/// A 1.6-s quickstart clip with the true rig at `dir/rec`.
+fn render_clip(dir: &Path) {
     let o = stereotype(
         &[
             "simulate",
@@ -42,9 +40,16 @@ fn guided_session_writes_a_profile_that_later_runs_load() {
             "rec",
             "--true-rig",
         ],
-        p,
+        dir,
     );
     assert!(o.status.success(), "{}", text(&o));
+}
+
+#[test]
+fn guided_session_writes_a_profile_that_later_runs_load() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    render_clip(p);
     let truth: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(p.join("rec/truth.json")).unwrap()).unwrap();
     let prompt = truth["text"].as_str().unwrap().to_string();
@@ -138,4 +143,103 @@ fn guided_session_writes_a_profile_that_later_runs_load() {
     );
     assert!(!o.status.success());
     assert!(text(&o).contains("version"), "{}", text(&o));
+}
+
+/// `dataset candidates` on a short rendered clip: with `--every 0` the dataset holds exactly the
+/// presses the recogniser types, labelled `press` exactly when the scorer matches them (the
+/// same run as `eval typing`, which is deterministic: one press patch per matched press, and at
+/// most one rest/hover patch per unmatched one); with sampling on, at most `--sampled-per-label`
+/// more of each label; bad options and an existing dataset are refused before any work.
+#[test]
+fn candidate_dataset_labels_the_recognisers_presses_from_truth() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    render_clip(p);
+    let o = stereotype(&["eval", "typing", "rec", "--json", "s.json"], p);
+    assert!(o.status.success(), "{}", text(&o));
+    let read = |f: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(p.join(f)).unwrap()).unwrap()
+    };
+    let s = read("s.json");
+    let (matched, predicted) = (
+        s["overall"]["matched"].as_u64().unwrap(),
+        s["overall"]["predicted"].as_u64().unwrap(),
+    );
+    assert!(matched >= 3, "{s}");
+
+    let counts = |m: &serde_json::Value, label: &str| {
+        m["samples"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|x| x["label"] == label)
+            .count() as u64
+    };
+    let candidates = |extra: &[&str]| {
+        let mut a = vec!["dataset", "candidates", "--recordings", "rec"];
+        a.extend_from_slice(extra);
+        stereotype(&a, p)
+    };
+    let o = candidates(&["--every", "0", "--out", "c0"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let m = read("c0/manifest.json");
+    assert_eq!(m["centre_source"], "typing-candidates");
+    assert_eq!(counts(&m, "press"), matched, "{}", text(&o));
+    let others = counts(&m, "rest") + counts(&m, "hover");
+    assert!(
+        others <= predicted - matched,
+        "{others} of {predicted} − {matched}"
+    );
+    assert!(
+        m["samples"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|x| x["split"] == "train")
+    );
+
+    let o = candidates(&[
+        "--every",
+        "4",
+        "--sampled-per-label",
+        "2",
+        "--val",
+        "rec",
+        "--out",
+        "c4",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let m4 = read("c4/manifest.json");
+    for label in ["press", "rest", "hover"] {
+        let (a, b) = (counts(&m, label), counts(&m4, label));
+        assert!(
+            (a..=a + 2).contains(&b),
+            "{label}: {a} candidates, {b} in all"
+        );
+    }
+    assert!(
+        counts(&m4, "rest") + counts(&m4, "hover") > others,
+        "sampling adds non-presses"
+    );
+    assert!(
+        m4["samples"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|x| x["split"] == "val")
+    );
+
+    // Nothing is overwritten without asking; unknown --val names, bad windows and two
+    // recordings of one name are refused.
+    for (args, what) in [
+        (vec!["--out", "c0"], "--force"),
+        (vec!["--out", "c5", "--val", "nope"], "--val nope"),
+        (vec!["--out", "c6", "--window-ms", "0"], "--window-ms"),
+        (vec!["./rec", "--out", "c7"], "both named \"rec\""),
+    ] {
+        let o = candidates(&args);
+        assert!(!o.status.success());
+        assert!(text(&o).contains(what), "{}", text(&o));
+    }
+    assert!(["c5", "c6", "c7"].iter().all(|c| !p.join(c).exists()));
 }

@@ -835,6 +835,89 @@ impl PatchDataset {
         Self { manifest, samples }
     }
 
+    /// A dataset from patches cut elsewhere (for example where the typing recogniser proposed
+    /// presses), with where each came from: `infos[i]` describes `samples[i]`, and every
+    /// sample's recording is one of `recordings`. The counts are derived from the samples.
+    ///
+    /// # Errors
+    /// [`LearnError::InvalidParam`] when the lengths differ, the patches differ in size, or an
+    /// entry names a recording that is not listed, another split than its recording's, or
+    /// another label than its sample's.
+    pub fn from_cut(
+        samples: Vec<Sample>,
+        infos: Vec<SampleInfo>,
+        recordings: Vec<RecordingInfo>,
+        centre_source: &str,
+        seed: u64,
+    ) -> Result<Self, LearnError> {
+        let bad = |name, got: String, expected| LearnError::InvalidParam {
+            name,
+            got,
+            expected,
+        };
+        if samples.len() != infos.len() {
+            return Err(bad(
+                "infos",
+                format!("{} entries for {} samples", infos.len(), samples.len()),
+                "one entry per sample",
+            ));
+        }
+        let size = samples.first().map_or(PATCH_SIZE, |s| s.patch.size());
+        if let Some(s) = samples.iter().find(|s| s.patch.size() != size) {
+            return Err(bad(
+                "samples",
+                format!("a {0}x{0} patch among {size}x{size} ones", s.patch.size()),
+                "patches of one size",
+            ));
+        }
+        for (k, (i, s)) in infos.iter().zip(&samples).enumerate() {
+            let Some(r) = recordings.iter().find(|r| r.name == i.recording) else {
+                return Err(bad(
+                    "infos",
+                    format!("recording {:?} at entry {k}", i.recording),
+                    "a recording listed in recordings",
+                ));
+            };
+            if i.split != r.split {
+                return Err(bad(
+                    "infos",
+                    format!(
+                        "split {:?} at entry {k}, of a {:?} recording",
+                        i.split, r.split
+                    ),
+                    "the split of the sample's recording",
+                ));
+            }
+            if i.label != s.label {
+                return Err(bad(
+                    "infos",
+                    format!(
+                        "label {} at entry {k} for a {} sample",
+                        i.label.name(),
+                        s.label.name()
+                    ),
+                    "the sample's own label",
+                ));
+            }
+        }
+        let mut manifest = Manifest {
+            format: DATASET_FORMAT.into(),
+            version: DATASET_VERSION,
+            patch_size: size,
+            channels: vec!["grey".into(), "height".into()],
+            height_gain_per_px: HEIGHT_GAIN_PER_PX,
+            height_num_disparities: HEIGHT_NUM_DISPARITIES,
+            centre_source: centre_source.into(),
+            seed,
+            recordings,
+            counts: BTreeMap::new(),
+            by_scenario: BTreeMap::new(),
+            samples: infos,
+        };
+        recount(&mut manifest);
+        Ok(Self { manifest, samples })
+    }
+
     /// The training and validation samples.
     #[must_use]
     pub fn split(&self) -> (Vec<Sample>, Vec<Sample>) {

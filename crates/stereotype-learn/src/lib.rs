@@ -39,8 +39,8 @@ pub mod verifier;
 
 pub use augment::{Affine2, AugmentParams, Augmenter, GeometricDraw, warp_affine};
 pub use dataset::{
-    CutParams, DatasetParams, Manifest, PatchCentre, PatchCutter, PatchDataset, Recording,
-    build_dataset,
+    CutParams, DatasetParams, LabelCounts, Manifest, PatchCentre, PatchCutter, PatchDataset,
+    Recording, RecordingInfo, SampleInfo, build_dataset, split_recordings,
 };
 pub use error::LearnError;
 pub use fast::{FastIsa, FastPressNet};

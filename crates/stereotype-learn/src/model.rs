@@ -513,8 +513,26 @@ impl PressNet {
         let dir = dir.as_ref();
         let spec_path = dir.join(SPEC_FILE);
         let text = std::fs::read_to_string(&spec_path).map_err(io_err(&spec_path))?;
+        let wpath = dir.join(WEIGHTS_FILE);
+        let weights = std::fs::read(&wpath).map_err(io_err(&wpath))?;
+        Self::from_bytes(&text, &weights, dir, expected)
+    }
+
+    /// A network from the contents of a model folder's two files (`spec.json` text and
+    /// `model.safetensors` bytes), checked as [`Self::load_expecting`] checks a folder; `origin`
+    /// names the folder in errors. This is how a binary carries a model built in.
+    ///
+    /// # Errors
+    /// As [`Self::load_expecting`].
+    pub fn from_bytes(
+        spec_json: &str,
+        weights: &[u8],
+        origin: &Path,
+        expected: &InputSpec,
+    ) -> Result<Self, LearnError> {
+        let (spec_path, wpath) = (origin.join(SPEC_FILE), origin.join(WEIGHTS_FILE));
         let raw: serde_json::Value =
-            serde_json::from_str(&text).map_err(|e| LearnError::BadFile {
+            serde_json::from_str(spec_json).map_err(|e| LearnError::BadFile {
                 path: spec_path.clone(),
                 field: "JSON".into(),
                 expected: e.to_string(),
@@ -551,15 +569,14 @@ impl PressNet {
             });
         }
         spec.validate()?;
-        let wpath = dir.join(WEIGHTS_FILE);
-        if !wpath.exists() {
-            return Err(LearnError::Io {
-                path: wpath,
-                source: std::io::Error::from(std::io::ErrorKind::NotFound),
-            });
-        }
         let device = Device::Cpu;
-        let mut map = candle_core::safetensors::load(&wpath, &device)?;
+        let mut map = candle_core::safetensors::load_buffer(weights, &device).map_err(|e| {
+            LearnError::BadFile {
+                path: wpath.clone(),
+                field: "safetensors".into(),
+                expected: e.to_string(),
+            }
+        })?;
         let mut vars = Vec::with_capacity(NAMES.len());
         for (name, shape) in NAMES.iter().zip(shapes(&spec)) {
             let t = map.remove(*name).ok_or_else(|| LearnError::BadFile {

@@ -90,6 +90,29 @@ impl PressVerifier {
         Self::from_net(&net)
     }
 
+    /// A verifier from the contents of a model folder's files (see [`PressNet::from_bytes`]),
+    /// checked as [`Self::load`] checks a folder; `origin` names it in errors.
+    ///
+    /// ```
+    /// use stereotype_learn::{ArchSpec, InputSpec, ModelSpec, PressNet, PressVerifier};
+    /// let dir = tempfile::tempdir()?;
+    /// PressNet::new(ModelSpec::new(InputSpec::default(), ArchSpec::fast()), 3)?.save(dir.path())?;
+    /// let spec = std::fs::read_to_string(dir.path().join("spec.json"))?;
+    /// let weights = std::fs::read(dir.path().join("model.safetensors"))?;
+    /// let v = PressVerifier::from_bytes(&spec, &weights, "<built-in>".as_ref())?;
+    /// assert_eq!(v.spec().input, InputSpec::default());
+    /// assert!(PressVerifier::from_bytes(&spec, &weights[..100], "<built-in>".as_ref()).is_err());
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    ///
+    /// # Errors
+    /// As [`Self::load`].
+    pub fn from_bytes(spec_json: &str, weights: &[u8], origin: &Path) -> Result<Self, LearnError> {
+        let net = PressNet::from_bytes(spec_json, weights, origin, &InputSpec::default())?;
+        check_classes(net.spec(), &origin.join(crate::model::SPEC_FILE))?;
+        Self::from_net(&net)
+    }
+
     /// A verifier from a network in memory (any input spec the cutter can reproduce).
     ///
     /// # Errors

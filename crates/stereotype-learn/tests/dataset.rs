@@ -238,3 +238,94 @@ fn balanced_selection_caps_every_label() {
     );
     assert_eq!(s, balanced_selection(&c, Some(3), 1));
 }
+
+/// `from_cut`: counts derived from the samples per split, recording and scenario, a round trip
+/// through save/load, and each inconsistency refused with the entry named.
+#[test]
+fn a_dataset_from_cut_patches_counts_them_and_refuses_inconsistent_entries() {
+    use stereotype_learn::{Hand, LabelCounts, Patch, RecordingInfo, Sample, SampleInfo};
+    let rec = |name: &str, split: &str| RecordingInfo {
+        name: name.into(),
+        path: format!("/recs/{name}"),
+        scenario: format!("scen-{name}"),
+        split: split.into(),
+        counts: LabelCounts::default(),
+    };
+    let item = |recording: &str, split: &str, label: PressLabel, size: usize| {
+        let mut patch = Patch::blank(size);
+        patch.grey = Image::filled(size, size, 40 * label.index() as u8);
+        (
+            Sample {
+                patch,
+                label,
+                hand: Hand::Left,
+                finger: "L2".into(),
+            },
+            SampleInfo {
+                recording: recording.into(),
+                frame: 3,
+                finger: "L2".into(),
+                hand: Hand::Left,
+                label,
+                split: split.into(),
+                x: 10.0,
+                y: 20.0,
+            },
+        )
+    };
+    let items = vec![
+        item("a", "train", PressLabel::Press, 16),
+        item("a", "train", PressLabel::Press, 16),
+        item("a", "train", PressLabel::Hover, 16),
+        item("b", "val", PressLabel::Rest, 16),
+    ];
+    let recs = vec![rec("a", "train"), rec("b", "val")];
+    let build = |items: Vec<(Sample, SampleInfo)>| {
+        let (s, i): (Vec<_>, Vec<_>) = items.into_iter().unzip();
+        PatchDataset::from_cut(s, i, recs.clone(), "typing-candidates", 9)
+    };
+    let ds = build(items.clone()).unwrap();
+    let m = &ds.manifest;
+    assert_eq!(
+        (m.patch_size, m.centre_source.as_str(), m.seed),
+        (16, "typing-candidates", 9)
+    );
+    let c = |hover, rest, press| LabelCounts { hover, rest, press };
+    assert_eq!(
+        (m.counts["train"], m.counts["val"]),
+        (c(1, 0, 2), c(0, 1, 0))
+    );
+    assert_eq!(
+        (m.recordings[0].counts, m.recordings[1].counts),
+        (c(1, 0, 2), c(0, 1, 0))
+    );
+    assert_eq!(m.by_scenario["scen-b"], c(0, 1, 0));
+    let root = tempfile::tempdir().unwrap();
+    ds.save(root.path()).unwrap();
+    assert_eq!(PatchDataset::load(root.path()).unwrap(), ds);
+    let (tr, va) = ds.split();
+    assert_eq!((tr.len(), va.len()), (3, 1));
+
+    let refused = |items: Vec<(Sample, SampleInfo)>, what: &str| {
+        let e = build(items).unwrap_err().to_string();
+        assert!(e.contains(what), "{e}");
+    };
+    let mut v = items.clone();
+    v.push(item("a", "train", PressLabel::Rest, 32));
+    refused(v, "32x32");
+    let mut v = items.clone();
+    v.push(item("c", "train", PressLabel::Rest, 16));
+    refused(v, "\"c\" at entry 4");
+    let mut v = items.clone();
+    v[3].1.split = "train".into();
+    refused(v, "split \"train\" at entry 3");
+    let mut v = items.clone();
+    v[0].1.label = PressLabel::Rest;
+    refused(v, "label rest at entry 0");
+    let (s, mut i): (Vec<_>, Vec<_>) = items.into_iter().unzip();
+    i.pop();
+    let e = PatchDataset::from_cut(s, i, recs.clone(), "x", 0)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("3 entries for 4 samples"), "{e}");
+}

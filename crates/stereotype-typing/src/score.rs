@@ -115,9 +115,41 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[rank - 1]
 }
 
-/// Scores the events and text of one run against its truth.
+/// Matches the press events to the true presses: per press event (in the order of `events`,
+/// other kinds left out), the index in `truth.presses` it is matched to, if any.
+///
+/// A press is matched to a true press whose contact lies within `window_ms` of it, each at most
+/// once; pairs of the same key go first, then the closest in time (DESIGN.md §4).
+///
+/// ```
+/// use stereotype_typing::score::{Truth, TruthPress, match_presses};
+/// use stereotype_typing::{EventKind, KeyEvent};
+/// let truth = Truth {
+///     fps: 60.0,
+///     text: "a".into(),
+///     presses: vec![TruthPress {
+///         code: "KeyA".into(),
+///         finger: "L5".into(),
+///         contact_ms: 100.0,
+///         release_ms: 200.0,
+///         contact_frame: 6,
+///     }],
+/// };
+/// let press = |t_ms: f64| KeyEvent {
+///     t_ms,
+///     frame: 0,
+///     kind: EventKind::Press,
+///     code: "KeyA".into(),
+///     label: "a".into(),
+///     finger: "L5".into(),
+///     pos_mm: [0.0; 2],
+///     height_mm: 0.0,
+///     confidence: 1.0,
+/// };
+/// assert_eq!(match_presses(&[press(150.0), press(400.0)], &truth, 80.0), [Some(0), None]);
+/// ```
 #[must_use]
-pub fn score(events: &[KeyEvent], text: &str, truth: &Truth, window_ms: f64) -> TypingScore {
+pub fn match_presses(events: &[KeyEvent], truth: &Truth, window_ms: f64) -> Vec<Option<usize>> {
     let preds: Vec<&KeyEvent> = events
         .iter()
         .filter(|e| e.kind == EventKind::Press)
@@ -132,18 +164,33 @@ pub fn score(events: &[KeyEvent], text: &str, truth: &Truth, window_ms: f64) -> 
         }
     }
     pairs.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
-    let (mut used_p, mut used_t) = (vec![false; preds.len()], vec![false; truth.presses.len()]);
-    let (mut matched, mut right_key) = (0usize, 0usize);
-    let mut latency = Vec::new();
-    for (wrong, _, i, j) in pairs {
-        if used_p[i] || used_t[j] {
+    let mut of_pred = vec![None; preds.len()];
+    let mut used_t = vec![false; truth.presses.len()];
+    for (_, _, i, j) in pairs {
+        if of_pred[i].is_some() || used_t[j] {
             continue;
         }
-        used_p[i] = true;
+        of_pred[i] = Some(j);
         used_t[j] = true;
+    }
+    of_pred
+}
+
+/// Scores the events and text of one run against its truth.
+#[must_use]
+pub fn score(events: &[KeyEvent], text: &str, truth: &Truth, window_ms: f64) -> TypingScore {
+    let preds: Vec<&KeyEvent> = events
+        .iter()
+        .filter(|e| e.kind == EventKind::Press)
+        .collect();
+    let (mut matched, mut right_key) = (0usize, 0usize);
+    let mut latency = Vec::new();
+    for (p, j) in preds.iter().zip(match_presses(events, truth, window_ms)) {
+        let Some(j) = j else { continue };
+        let t = &truth.presses[j];
         matched += 1;
-        right_key += usize::from(!wrong);
-        latency.push(preds[i].frame as f64 - truth.presses[j].contact_frame as f64);
+        right_key += usize::from(p.code == t.code);
+        latency.push(p.frame as f64 - t.contact_frame as f64);
     }
     latency.sort_by(f64::total_cmp);
     let ratio = |a: usize, b: usize| {
@@ -250,6 +297,35 @@ mod tests {
         let s = score(&[press("KeyA", 81.0, 5)], "a", &truth, 80.0);
         assert_eq!(s.matched, 0);
         assert_eq!(s.f1, 0.0);
+    }
+
+    #[test]
+    fn matching_pairs_same_keys_first_and_uses_each_true_press_once() {
+        let truth = Truth {
+            fps: 60.0,
+            text: "ab".into(),
+            presses: vec![tp("KeyA", 100.0, 6), tp("KeyB", 130.0, 8)],
+        };
+        let mut release = press("KeyA", 105.0, 6);
+        release.kind = EventKind::Release;
+        // The B at 100 ms is closer to the true A but pairs with the true B (same key); the A
+        // at 125 ms then takes the true A; the second A finds both used; a release is no press.
+        let ev = [
+            press("KeyB", 100.0, 6),
+            release,
+            press("KeyA", 125.0, 7),
+            press("KeyA", 128.0, 8),
+        ];
+        assert_eq!(match_presses(&ev, &truth, 80.0), [Some(1), Some(0), None]);
+        // A wrong key still matches in time when no same-key pair takes the true press.
+        assert_eq!(
+            match_presses(&[press("KeyX", 150.0, 9)], &truth, 30.0),
+            [Some(1)]
+        );
+        assert_eq!(
+            match_presses(&[press("KeyA", 300.0, 18)], &truth, 80.0),
+            [None]
+        );
     }
 
     #[test]

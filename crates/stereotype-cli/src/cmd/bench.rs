@@ -90,6 +90,9 @@ pub struct TypingArgs {
     /// Machine-readable result (`-` for stdout).
     #[arg(long)]
     json: Option<PathBuf>,
+    /// Time the geometry alone, without the built-in press verifier `stereotype type` uses.
+    #[arg(long)]
+    no_press_model: bool,
 }
 
 fn typing(a: TypingArgs) -> anyhow::Result<()> {
@@ -147,7 +150,16 @@ fn typing(a: TypingArgs) -> anyhow::Result<()> {
     let (mut per_frame, mut registration, mut events) = (Vec::new(), Vec::new(), 0);
     pool.install(|| -> anyhow::Result<()> {
         for _ in 0..runs {
-            let mut rec = Recognizer::new(&rig, size, layout.clone(), RecognizerParams::default())?;
+            let params = RecognizerParams {
+                verifier_threshold: crate::cmd::type_cmd::DEFAULT_PRESS_THRESHOLD,
+                ..RecognizerParams::default()
+            };
+            let mut rec = Recognizer::new(&rig, size, layout.clone(), params)?;
+            if !a.no_press_model {
+                rec = rec.with_verifier(Box::new(crate::cmd::type_cmd::builtin_verifier(
+                    crate::cmd::type_cmd::DEFAULT_PRESS_THRESHOLD,
+                )?));
+            }
             let s = Instant::now();
             rec.process(&frames[0])?;
             registration.push(s.elapsed().as_secs_f64() * 1e3);
@@ -170,10 +182,11 @@ fn typing(a: TypingArgs) -> anyhow::Result<()> {
     );
     let reg = q(&registration, 0.5);
     let fps = 1e3 / mean;
+    let verifier = if a.no_press_model { "none" } else { "built-in" };
     let mut out = std::io::stdout().lock();
     writeln!(
         out,
-        "typing {}x{} {} frames x {runs} passes, threads {threads}: per frame median {p50:.2} ms, p90 {p90:.2} ms, mean {mean:.2} ms = {fps:.0} fps; registration {reg:.0} ms; {events} events per pass",
+        "typing {}x{} {} frames x {runs} passes, threads {threads}: per frame median {p50:.2} ms, p90 {p90:.2} ms, mean {mean:.2} ms = {fps:.0} fps; registration {reg:.0} ms; {events} events per pass; verifier {verifier}",
         size.width,
         size.height,
         frames.len(),
@@ -183,6 +196,7 @@ fn typing(a: TypingArgs) -> anyhow::Result<()> {
             "width": size.width, "height": size.height, "frames": frames.len(), "passes": runs,
             "threads": threads, "frame_median_ms": p50, "frame_p90_ms": p90,
             "frame_mean_ms": mean, "fps": fps, "registration_ms": reg, "events_per_pass": events,
+            "verifier": verifier,
         });
         let text = serde_json::to_string_pretty(&j)?;
         if p.as_os_str() == "-" {

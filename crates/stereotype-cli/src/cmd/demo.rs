@@ -11,7 +11,9 @@ use stereotype_typing::score::{Truth, score};
 use stereotype_typing::source::RecordingSource;
 
 use crate::cmd::eval_typing::print_table;
-use crate::cmd::type_cmd::{RunOptions, resolve_rig_layout, run_recognizer};
+use crate::cmd::type_cmd::{
+    DEFAULT_PRESS_THRESHOLD, RunOptions, builtin_verifier, resolve_rig_layout, run_recognizer,
+};
 
 /// Render a synthetic stereo clip of hands typing, run the typing system on it, and score it.
 ///
@@ -89,12 +91,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         RunOptions {
             rig: &rig,
             layout,
-            params: RecognizerParams::default(),
+            params: RecognizerParams {
+                verifier_threshold: DEFAULT_PRESS_THRESHOLD,
+                ..RecognizerParams::default()
+            },
             overlay: Some((&overlay_dir, every)),
             events_out: Some(&mut events_file),
             triggers: None,
             live: false,
-            verifier: None,
+            verifier: Some(builtin_verifier(DEFAULT_PRESS_THRESHOLD)?),
             max_frames: None,
             on_frame: None,
             hand_models: None,

@@ -258,10 +258,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut failed = Vec::new();
     for dir in &a.recordings {
         let truth = Truth::read(dir.join("truth.json"))?;
-        let name = dir
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_else(|| dir.display().to_string());
+        let name = crate::util::folder_name(dir);
         let (events, text, fps) = match &a.events {
             Some(path) => {
                 let layout = Layout::load(dir.join("layout.json"))
@@ -277,12 +274,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 let d = dir.to_string_lossy().into_owned();
                 let (rig, layout) = resolve_rig_layout(&d, None, None)?;
                 let mut source = RecordingSource::open(dir)?;
-                let (profile, profile_verifier) =
+                let loaded =
                     crate::cmd::type_cmd::load_profile(a.profile.as_deref(), &a.model, &layout)?;
-                let verifier = match &profile_verifier {
-                    Some((d, thr)) => Some(crate::cmd::type_cmd::load_verifier(d, *thr)?),
-                    None => a.model.load()?,
-                };
+                let (profile, verifier) = (loaded.profile, loaded.verifier);
                 let mut trace = match &a.trace {
                     Some(t) => Some(Trace::create(t, &name, &dir.join("truth.json"))?),
                     None => None,
@@ -302,9 +296,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                         rig: &rig,
                         layout,
                         params: RecognizerParams {
-                            verifier_threshold: profile_verifier
-                                .as_ref()
-                                .map_or(a.model.press_threshold, |v| v.1),
+                            verifier_threshold: loaded.threshold,
                             thresholds: profile.map(|p| p.press),
                             hands: a.hands.source(),
                             landmarks,

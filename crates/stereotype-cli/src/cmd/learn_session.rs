@@ -13,8 +13,8 @@ use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use stereotype_layout::Layout;
 use stereotype_learn::{
-    ArchSpec, AugmentParams, Hand, ModelSpec, Patch, PressLabel, PressNet, PressVerifier, Sample,
-    TrainEvent, TrainParams, check_trainable, train,
+    AugmentParams, Hand, Patch, PressLabel, PressNet, PressVerifier, Sample, TrainEvent,
+    TrainParams, check_trainable, train,
 };
 use stereotype_typing::profile::{ProfileVerifier, RigFingerprint, SessionSummary, UserProfile};
 use stereotype_typing::recognizer::Recognizer;
@@ -93,13 +93,17 @@ impl LearnArgs {
 }
 
 /// A patch cut during the session, labelled afterwards.
-struct Cut {
-    t_ms: f64,
-    finger: String,
-    height_mm: f64,
-    patch: Patch,
+pub(crate) struct Cut {
+    pub(crate) t_ms: f64,
+    /// The frame it was cut from.
+    pub(crate) frame: usize,
+    pub(crate) finger: String,
+    pub(crate) height_mm: f64,
+    /// Its centre in the rectified left image (full-image px).
+    pub(crate) centre_px: [f64; 2],
+    pub(crate) patch: Patch,
     /// The index of the press event it was cut for, if any.
-    event: Option<usize>,
+    pub(crate) event: Option<usize>,
 }
 
 /// Collects what the session needs while the recogniser runs: the press detector's input
@@ -119,7 +123,7 @@ pub struct Collector {
 
 impl Collector {
     /// A collector that cuts patches with the input spec of `cutter` (`None`: thresholds only),
-    /// sampling every visible fingertip every `every` frames besides every press.
+    /// sampling every visible fingertip every `every` frames (0: never) besides every press.
     #[must_use]
     pub fn new(cutter: Option<PressVerifier>, every: usize) -> Self {
         Self {
@@ -127,12 +131,17 @@ impl Collector {
             cutter,
             cuts: Vec::new(),
             presses: 0,
-            every: every.max(1),
+            every,
             rig: None,
             left: stereotype_core::Image::new(0, 0),
             right: stereotype_core::Image::new(0, 0),
             failed_cuts: 0,
         }
+    }
+
+    /// The patches cut so far, in the order they were cut.
+    pub(crate) fn cuts(&self) -> &[Cut] {
+        &self.cuts
     }
 
     /// Records one processed frame (the recogniser's state after `frame`, and its new events).
@@ -150,19 +159,24 @@ impl Collector {
             fx_px: g.f,
             baseline_mm: g.baseline_mm,
         });
+        // Press events are numbered whether or not a patch can be cut for them.
+        let first = self.presses;
+        self.presses += new.iter().filter(|e| e.kind == EventKind::Press).count();
         let report = rec.report();
         if report.frame != frame.index || report.samples.is_empty() {
             return Ok(());
         }
         self.trace.push(report, frame.t_ms());
         let Some(cutter) = self.cutter.as_mut() else {
-            self.presses += new.iter().filter(|e| e.kind == EventKind::Press).count();
             return Ok(());
         };
         let mut want: Vec<(String, f64, Option<usize>, [f64; 2])> = Vec::new();
-        for e in new.iter().filter(|e| e.kind == EventKind::Press) {
-            let idx = self.presses;
-            self.presses += 1;
+        for (k, e) in new
+            .iter()
+            .filter(|e| e.kind == EventKind::Press)
+            .enumerate()
+        {
+            let idx = first + k;
             if let Some(s) = report
                 .samples
                 .iter()
@@ -171,7 +185,7 @@ impl Collector {
                 want.push((e.finger.clone(), s.height_mm, Some(idx), s.left_px));
             }
         }
-        if frame.index.is_multiple_of(self.every) {
+        if self.every > 0 && frame.index.is_multiple_of(self.every) {
             for s in report.samples.iter().filter(|s| s.valid) {
                 let name = s.finger.to_string();
                 if !want.iter().any(|w| w.0 == name) {
@@ -191,7 +205,7 @@ impl Collector {
             let (x, y) = (px[0] - roi.x as f64, px[1] - roi.y as f64);
             if x.is_finite() && y.is_finite() {
                 points.push((x, y));
-                kept.push((finger, height_mm, event));
+                kept.push((finger, height_mm, event, px));
             } else {
                 self.failed_cuts += 1;
             }
@@ -199,11 +213,14 @@ impl Collector {
         // One stereo window for all the frame's points: cheaper than one per point.
         match cutter.cut_many(self.left.view(), self.right.view(), &points) {
             Ok(patches) => {
-                for ((finger, height_mm, event), patch) in kept.into_iter().zip(patches) {
+                for ((finger, height_mm, event, centre_px), patch) in kept.into_iter().zip(patches)
+                {
                     self.cuts.push(Cut {
                         t_ms: frame.t_ms(),
+                        frame: frame.index,
                         finger,
                         height_mm,
+                        centre_px,
                         patch,
                         event,
                     });
@@ -227,7 +244,7 @@ const MAYBE_PRESS_MM: f64 = -1.0;
 /// The last part of the session (by time) held out to decide whether the verifier helps.
 const HELDOUT_FRACTION: f64 = 0.3;
 
-fn hand_of(finger: &str) -> Hand {
+pub(crate) fn hand_of(finger: &str) -> Hand {
     if finger.starts_with('R') {
         Hand::Right
     } else {
@@ -235,14 +252,13 @@ fn hand_of(finger: &str) -> Hand {
     }
 }
 
-/// The base model the verifier is fine-tuned from: `--press-model`, else the committed
-/// `models/press/` when this binary runs from its source tree, else none.
-fn base_model(explicit: Option<&Path>) -> Option<PathBuf> {
-    if let Some(p) = explicit {
-        return Some(p.to_path_buf());
+/// The base model the verifier is fine-tuned from: `--press-model`, else the built-in one.
+fn base_model(explicit: Option<&Path>) -> anyhow::Result<PressNet> {
+    match explicit {
+        Some(dir) => PressNet::load(dir)
+            .with_context(|| format!("loading the base press model {}", dir.display())),
+        None => crate::cmd::type_cmd::builtin_press_net(),
     }
-    let committed = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/press");
-    committed.join("spec.json").exists().then_some(committed)
 }
 
 /// What [`finish`] needs besides the collector.
@@ -266,7 +282,7 @@ pub struct FinishInputs<'a> {
 }
 
 /// The verifier that is about to be fine-tuned, loaded for cutting patches with its input
-/// spec (or a fresh network's spec when there is no base model).
+/// spec.
 ///
 /// # Errors
 /// A base model that cannot be loaded.
@@ -277,15 +293,7 @@ pub fn cutter_for(
     if epochs == 0 {
         return Ok(None);
     }
-    let net = match base_model(press_model) {
-        Some(dir) => PressNet::load(&dir)
-            .with_context(|| format!("loading the base press model {}", dir.display()))?,
-        None => PressNet::new(
-            ModelSpec::new(stereotype_learn::InputSpec::default(), ArchSpec::fast()),
-            0,
-        )?,
-    };
-    Ok(Some(PressVerifier::from_net(&net)?))
+    Ok(Some(PressVerifier::from_net(&base_model(press_model)?)?))
 }
 
 /// Labels the collected patches from the alignment of the session's presses with the prompt.
@@ -428,13 +436,7 @@ fn fine_tune(
     let n_press = counts(&tr)[0].max(1);
     let tr = balance(tr, 3 * n_press, 7);
     check_trainable(&tr).context("the session's training patches")?;
-    let mut net = match base_model(i.press_model) {
-        Some(dir) => PressNet::load(&dir)?,
-        None => PressNet::new(
-            ModelSpec::new(stereotype_learn::InputSpec::default(), ArchSpec::fast()),
-            0,
-        )?,
-    };
+    let mut net = base_model(i.press_model)?;
     let params = TrainParams {
         epochs: i.epochs,
         batch_size: 16,

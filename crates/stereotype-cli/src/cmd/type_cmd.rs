@@ -155,23 +155,59 @@ impl HandArgs {
 #[derive(Debug, Clone, clap::Args)]
 pub struct PressModelArgs {
     /// Ask this CNN press verifier (a model folder: spec.json + model.safetensors) about every
-    /// candidate press; candidates it scores below --press-threshold are not typed.
+    /// candidate press instead of the built-in one (models/press); candidates it scores below
+    /// --press-threshold are not typed.
     #[arg(long, conflicts_with = "no_press_model")]
     pub press_model: Option<PathBuf>,
-    /// Geometry only (the default today: the committed model did not help, see
-    /// docs/bench/2026-12-13-typing.md).
+    /// Geometry only: no verifier (neither the built-in one nor a profile's).
     #[arg(long)]
     pub no_press_model: bool,
-    /// Press probability below which the verifier vetoes a candidate.
-    #[arg(long, default_value_t = 0.5)]
+    /// Press probability below which the verifier vetoes a candidate (0.25: measured on
+    /// held-out clips, docs/bench/2026-12-13-typing.md).
+    #[arg(long, default_value_t = DEFAULT_PRESS_THRESHOLD)]
     pub press_threshold: f64,
 }
 
+/// The built-in press verifier (`models/press`, built into the binary): trained on the
+/// presses the geometry proposes on 32 rendered clips (`models/press/README.md`).
+const BUILTIN_SPEC: &str = include_str!("../../../../models/press/spec.json");
+const BUILTIN_WEIGHTS: &[u8] = include_bytes!("../../../../models/press/model.safetensors");
+
+/// The verifier's default press threshold (`--press-threshold`): on three held-out sets 0.25
+/// kept every true press that the geometry found, 0.5 lost some on the pangrams.
+pub const DEFAULT_PRESS_THRESHOLD: f64 = 0.25;
+
+/// The built-in verifier at a threshold, as `stereotype type` uses it by default.
+///
+/// # Errors
+/// As [`builtin_press_net`].
+pub fn builtin_verifier(threshold: f64) -> anyhow::Result<CnnVerifier> {
+    let inner = stereotype_learn::PressVerifier::from_net(&builtin_press_net()?)?;
+    Ok(CnnVerifier::new(inner, threshold))
+}
+
+/// The built-in press verifier's network (for fine-tuning, and for cutting with its spec).
+///
+/// # Errors
+/// None with the committed files (the loading test keeps it so); the checks are those of a
+/// model folder.
+pub fn builtin_press_net() -> anyhow::Result<stereotype_learn::PressNet> {
+    stereotype_learn::PressNet::from_bytes(
+        BUILTIN_SPEC,
+        BUILTIN_WEIGHTS,
+        Path::new("<built-in models/press>"),
+        &stereotype_learn::InputSpec::default(),
+    )
+    .context("loading the built-in press model")
+}
+
 impl PressModelArgs {
-    /// The verifier these flags ask for, loaded.
+    /// The verifier these flags ask for, loaded: `--press-model`'s, none with
+    /// `--no-press-model`, else the built-in one.
     ///
     /// # Errors
-    /// A model folder that cannot be loaded (with the file and field at fault).
+    /// A model folder that cannot be loaded (with the file and field at fault), a threshold
+    /// outside 0..=1.
     pub fn load(&self) -> anyhow::Result<Option<CnnVerifier>> {
         if self.no_press_model {
             return Ok(None);
@@ -182,14 +218,12 @@ impl PressModelArgs {
                 self.press_threshold
             );
         }
-        match &self.press_model {
-            Some(dir) => {
-                let inner = stereotype_learn::PressVerifier::load(dir)
-                    .with_context(|| format!("loading the press model {}", dir.display()))?;
-                Ok(Some(CnnVerifier::new(inner, self.press_threshold)))
-            }
-            None => Ok(None),
-        }
+        let inner = match &self.press_model {
+            Some(dir) => stereotype_learn::PressVerifier::load(dir)
+                .with_context(|| format!("loading the press model {}", dir.display()))?,
+            None => return Ok(Some(builtin_verifier(self.press_threshold)?)),
+        };
+        Ok(Some(CnnVerifier::new(inner, self.press_threshold)))
     }
 }
 
@@ -240,10 +274,11 @@ impl stereotype_typing::press::PressVerifier for CnnVerifier {
         match self.inner.score(self.left.view(), self.right.view(), x, y) {
             Ok(s) => {
                 self.counts[0] += 1;
-                if f64::from(s.press) < self.threshold {
+                let p = f64::from(s.press);
+                if p < self.threshold {
                     self.counts[1] += 1;
                 }
-                f64::from(s.press)
+                p
             }
             Err(_) => {
                 self.counts[2] += 1;
@@ -438,25 +473,37 @@ pub fn run_recognizer(
     })
 }
 
-/// A loaded profile and the verifier (folder, threshold) it enables, if any.
-pub type LoadedProfile = (
-    Option<stereotype_typing::profile::UserProfile>,
-    Option<(PathBuf, f64)>,
-);
+/// A loaded profile (if any) and the verifier a run uses, with its threshold.
+pub struct LoadedProfile {
+    /// The user's profile.
+    pub profile: Option<stereotype_typing::profile::UserProfile>,
+    /// The verifier, if the run uses one.
+    pub verifier: Option<CnnVerifier>,
+    /// Its press threshold.
+    pub threshold: f64,
+}
 
-/// The profile `--profile` names (checked against the layout), and its verifier folder and
-/// threshold when the profile enables one and no `--press-model` / `--no-press-model` overrides
-/// it.
+/// The profile `--profile` names (checked against the layout) and the verifier of the run:
+/// `--press-model` / `--no-press-model` when given; else the profile's fine-tuned verifier when
+/// its guided session found that it helps, none when the session found that it does not; else
+/// (no profile, or a profile learned without a verifier) the built-in one.
 ///
 /// # Errors
-/// A profile that cannot be read.
+/// A profile or a model that cannot be read.
 pub fn load_profile(
     profile: Option<&Path>,
     model: &PressModelArgs,
     layout: &Layout,
 ) -> anyhow::Result<LoadedProfile> {
+    let flags = || -> anyhow::Result<LoadedProfile> {
+        Ok(LoadedProfile {
+            profile: None,
+            verifier: model.load()?,
+            threshold: model.press_threshold,
+        })
+    };
     let Some(dir) = profile else {
-        return Ok((None, None));
+        return flags();
     };
     let p = stereotype_typing::profile::UserProfile::load(dir)
         .with_context(|| format!("loading the profile {}", dir.display()))?;
@@ -469,11 +516,25 @@ pub fn load_profile(
         );
     }
     let explicit = model.press_model.is_some() || model.no_press_model;
-    let verifier = if explicit { None } else { p.verifier_dir(dir) };
-    Ok((Some(p), verifier))
+    let mut loaded = match (&p.verifier, explicit) {
+        (Some(v), false) if v.enabled => LoadedProfile {
+            profile: None,
+            verifier: Some(load_verifier(&dir.join(&v.model), v.threshold)?),
+            threshold: v.threshold,
+        },
+        (Some(_), false) => LoadedProfile {
+            profile: None,
+            verifier: None,
+            threshold: model.press_threshold,
+        },
+        _ => flags()?,
+    };
+    loaded.profile = Some(p);
+    Ok(loaded)
 }
 
-/// A CNN verifier from a model folder with a threshold.
+/// A CNN verifier from a model folder with a threshold on its press probability (a profile's
+/// verifier: the guided session chose the threshold on P(press)).
 ///
 /// # Errors
 /// The model cannot be loaded.
@@ -524,13 +585,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if a.fixed_keyboard {
         params.drift = None;
     }
-    let (profile, profile_verifier) = load_profile(a.learn.profile.as_deref(), &a.model, &layout)?;
+    let loaded = load_profile(a.learn.profile.as_deref(), &a.model, &layout)?;
+    let profile = loaded.profile;
     if let Some(p) = &profile {
         params.thresholds = Some(p.press);
     }
-    if let Some((_, thr)) = &profile_verifier {
-        params.verifier_threshold = *thr;
-    }
+    params.verifier_threshold = loaded.threshold;
     if let Some(c) = &a.corners {
         params.registration = RegistrationParams {
             corners: Some([(c[0], c[1]), (c[2], c[3]), (c[4], c[5]), (c[6], c[7])]),
@@ -589,10 +649,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
         None => None,
     };
-    let verifier = match profile_verifier {
-        Some((dir, thr)) => Some(load_verifier(&dir, thr)?),
-        None => a.model.load()?,
-    };
+    let verifier = loaded.verifier;
     let layout_kept = layout.clone();
     let mut session = session;
     let mut hook = |rec: &Recognizer, f: &StereoFrame, new: &[KeyEvent]| match session.as_mut() {
@@ -710,6 +767,59 @@ mod tests {
         Flags::try_parse_from(std::iter::once("t").chain(args.iter().copied()))
             .expect("flags parse")
             .hands
+    }
+
+    #[derive(Parser)]
+    struct ModelFlags {
+        #[command(flatten)]
+        model: PressModelArgs,
+    }
+
+    fn model(args: &[&str]) -> PressModelArgs {
+        ModelFlags::try_parse_from(std::iter::once("t").chain(args.iter().copied()))
+            .expect("flags parse")
+            .model
+    }
+
+    /// The model built into the binary is the committed folder's: the same spec and the same
+    /// scores (bit for bit: the same weights through the same forward pass).
+    #[test]
+    fn the_built_in_verifier_is_the_committed_model() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/press");
+        let mut from_dir = stereotype_learn::PressVerifier::load(&dir).expect("models/press");
+        let mut built_in =
+            stereotype_learn::PressVerifier::from_net(&builtin_press_net().expect("built in"))
+                .expect("verifier");
+        assert_eq!(from_dir.spec(), built_in.spec());
+        let mut patch = stereotype_learn::Patch::blank(64);
+        patch.grey =
+            stereotype_core::Image::from_fn(64, 64, |x, y| ((x * 37 + y * 11) % 251) as u8);
+        let (a, b) = (
+            from_dir.score_patch(&patch).expect("scores"),
+            built_in.score_patch(&patch).expect("scores"),
+        );
+        assert_eq!(a, b);
+    }
+
+    /// By default the built-in verifier runs at 0.25; `--no-press-model` turns it off; a
+    /// threshold outside 0..=1 is refused, naming the flag.
+    #[test]
+    fn the_verifier_is_on_by_default_and_off_on_request() {
+        let d = model(&[]);
+        assert_eq!(d.press_threshold, DEFAULT_PRESS_THRESHOLD);
+        let v = d.load().expect("built in").expect("on by default");
+        assert_eq!(v.threshold, 0.25);
+        assert!(model(&["--no-press-model"]).load().expect("off").is_none());
+        let e = model(&["--press-threshold", "1.5"])
+            .load()
+            .err()
+            .expect("refused");
+        assert!(e.to_string().contains("--press-threshold 1.5"), "{e}");
+        let e = model(&["--press-model", "/nonexistent/model"])
+            .load()
+            .err()
+            .expect("refused");
+        assert!(format!("{e:#}").contains("/nonexistent/model"), "{e:#}");
     }
 
     /// `--no-fill-in` turns the fused mode's fill-ins off (they are on by default), and is
