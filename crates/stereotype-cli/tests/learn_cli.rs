@@ -147,20 +147,48 @@ fn guided_session_writes_a_profile_that_later_runs_load() {
 
 /// `dataset candidates` on a short rendered clip: with `--every 0` the dataset holds exactly the
 /// presses the recogniser types, labelled `press` exactly when the scorer matches them (the
-/// same run as `eval typing`, which is deterministic: one press patch per matched press, and at
-/// most one rest/hover patch per unmatched one); with sampling on, at most `--sampled-per-label`
+/// same run as `eval typing --no-press-model`, which is deterministic: one press patch per
+/// matched press, and at most one rest/hover patch per unmatched one); with sampling on, at most `--sampled-per-label`
 /// more of each label; bad options and an existing dataset are refused before any work.
 #[test]
 fn candidate_dataset_labels_the_recognisers_presses_from_truth() {
     let d = tempfile::tempdir().unwrap();
     let p = d.path();
     render_clip(p);
-    let o = stereotype(&["eval", "typing", "rec", "--json", "s.json"], p);
+    // The candidates are the geometry's: score the same run (the built-in verifier off).
+    let o = stereotype(
+        &[
+            "eval",
+            "typing",
+            "rec",
+            "--no-press-model",
+            "--json",
+            "s.json",
+        ],
+        p,
+    );
     assert!(o.status.success(), "{}", text(&o));
     let read = |f: &str| -> serde_json::Value {
         serde_json::from_str(&std::fs::read_to_string(p.join(f)).unwrap()).unwrap()
     };
     let s = read("s.json");
+    // A verifier at threshold 0 vetoes nothing (probabilities are ≥ 0): the same run.
+    let o = stereotype(
+        &[
+            "eval",
+            "typing",
+            "rec",
+            "--press-threshold",
+            "0",
+            "--json",
+            "s0.json",
+        ],
+        p,
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    for k in ["predicted", "matched", "f1", "cer"] {
+        assert_eq!(read("s0.json")["overall"][k], s["overall"][k], "{k}");
+    }
     let (matched, predicted) = (
         s["overall"]["matched"].as_u64().unwrap(),
         s["overall"]["predicted"].as_u64().unwrap(),

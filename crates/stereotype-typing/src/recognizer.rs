@@ -60,7 +60,7 @@ pub struct RecognizerParams {
     /// Height above the keys the rectified region covers (mm; 0 = default 60).
     pub roi_height_mm: f64,
     /// Probability below which a verifier (see [`Recognizer::with_verifier`]) vetoes a
-    /// candidate press (0 = default 0.5).
+    /// candidate press (default 0.5; 0 vetoes nothing).
     pub verifier_threshold: f64,
     /// Where fingertips come from (default: depth only). The learned sources need the hand
     /// models ([`Recognizer::with_hand_models`]); without them the recogniser runs on depth
@@ -83,7 +83,7 @@ impl Default for RecognizerParams {
             press: None,
             thresholds: None,
             roi_height_mm: 0.0,
-            verifier_threshold: 0.0,
+            verifier_threshold: 0.5,
             hands: HandSource::default(),
             landmarks: LandmarkParams::default(),
         }
@@ -172,6 +172,13 @@ impl Recognizer {
         }
         if let Some(d) = &params.drift {
             d.validate()?;
+        }
+        if !(0.0..=1.0).contains(&params.verifier_threshold) {
+            return Err(TypingError::InvalidParam {
+                name: "verifier_threshold",
+                got: params.verifier_threshold.to_string(),
+                expected: "a probability in 0..=1",
+            });
         }
         Ok(Self {
             params,
@@ -406,9 +413,7 @@ impl Recognizer {
             if let Some(v) = self.verifier.take() {
                 detector = detector.with_verifier(v);
             }
-            if self.params.verifier_threshold > 0.0 {
-                detector.verifier_threshold = self.params.verifier_threshold;
-            }
+            detector.verifier_threshold = self.params.verifier_threshold;
             self.press = Some(detector);
             let travel = if reg.pose.printed {
                 0.0

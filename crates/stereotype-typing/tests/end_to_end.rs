@@ -310,6 +310,19 @@ fn a_camera_that_moves_is_registered_again() {
         std::fs::read(a.path().join("rig.yaml")).unwrap(),
         std::fs::read(b.path().join("rig.yaml")).unwrap()
     );
+    // A verifier threshold that is no probability is refused, naming the field.
+    for bad in [-0.1, 1.5, f64::NAN] {
+        let rig = stereotype_calib::read_rig(a.path().join("rig.yaml")).unwrap();
+        let layout = stereotype_layout::Layout::load(a.path().join("layout.json")).unwrap();
+        let params = RecognizerParams {
+            verifier_threshold: bad,
+            ..RecognizerParams::default()
+        };
+        match Recognizer::new(&rig, stereotype_core::Size::new(640, 480), layout, params) {
+            Ok(_) => panic!("verifier_threshold {bad} accepted"),
+            Err(e) => assert!(e.to_string().contains("verifier_threshold"), "{e}"),
+        }
+    }
     let run = |params: RecognizerParams| {
         let rig = stereotype_calib::read_rig(a.path().join("rig.yaml")).unwrap();
         let layout = stereotype_layout::Layout::load(a.path().join("layout.json")).unwrap();
