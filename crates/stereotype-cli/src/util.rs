@@ -49,3 +49,20 @@ pub fn folder_name(dir: &Path) -> String {
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_else(|| dir.display().to_string())
 }
+
+/// Writes `value` as pretty JSON and a newline to `path`, or to stdout when `path` is `-`
+/// (the `--json` flag of every command).
+///
+/// # Errors
+/// Serialisation, or writing the file or stdout (a closed pipe included, see
+/// [`is_broken_pipe`]).
+pub fn write_json(path: &Path, value: &impl serde::Serialize) -> anyhow::Result<()> {
+    use std::io::Write;
+    let text = serde_json::to_string_pretty(value)? + "\n";
+    if path.as_os_str() == "-" {
+        std::io::stdout().lock().write_all(text.as_bytes())?;
+    } else {
+        std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}

@@ -198,12 +198,7 @@ fn typing(a: TypingArgs) -> anyhow::Result<()> {
             "frame_mean_ms": mean, "fps": fps, "registration_ms": reg, "events_per_pass": events,
             "verifier": verifier,
         });
-        let text = serde_json::to_string_pretty(&j)?;
-        if p.as_os_str() == "-" {
-            writeln!(out, "{text}")?;
-        } else {
-            std::fs::write(p, text + "\n").with_context(|| format!("writing {}", p.display()))?;
-        }
+        crate::util::write_json(p, &j)?;
     }
     Ok(())
 }
@@ -248,12 +243,7 @@ fn stereo(a: StereoArgs) -> anyhow::Result<()> {
             "median_ms": median, "min_ms": min, "runs": runs, "threads": threads,
             "mpix_disp_per_s": rate,
         });
-        let text = serde_json::to_string_pretty(&j)?;
-        if p.as_os_str() == "-" {
-            writeln!(out, "{text}")?;
-        } else {
-            std::fs::write(p, text + "\n").with_context(|| format!("writing {}", p.display()))?;
-        }
+        crate::util::write_json(p, &j)?;
     }
     Ok(())
 }

@@ -408,7 +408,6 @@ fn presses(a: PressesArgs) -> anyhow::Result<()> {
         .with_context(|| format!("writing {}", a.out.display()))?;
     print_counts(&ds, &a.out)?;
     let m = &ds.manifest;
-    let mut out = std::io::stdout().lock();
     if let Some(path) = &a.json {
         let v = serde_json::json!({
             "out": a.out.display().to_string(),
@@ -417,12 +416,7 @@ fn presses(a: PressesArgs) -> anyhow::Result<()> {
             "by_scenario": m.by_scenario,
             "recordings": m.recordings,
         });
-        let text = serde_json::to_string_pretty(&v)? + "\n";
-        if path.as_os_str() == "-" {
-            out.write_all(text.as_bytes())?;
-        } else {
-            std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))?;
-        }
+        crate::util::write_json(path, &v)?;
     }
     Ok(())
 }

@@ -138,13 +138,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "max_size": args.max_size,
             "results": report,
         });
-        let text = serde_json::to_string_pretty(&doc)?;
-        if j.as_os_str() == "-" {
-            println!("{text}");
-        } else {
+        if j.as_os_str() != "-" {
             crate::util::check_output(j, args.force)?;
-            std::fs::write(j, text + "\n").with_context(|| format!("writing {}", j.display()))?;
         }
+        crate::util::write_json(j, &doc)?;
     }
     Ok(())
 }

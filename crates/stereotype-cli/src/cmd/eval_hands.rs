@@ -312,13 +312,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "scenarios": rows,
             "overall": overall,
         });
-        let text = serde_json::to_string_pretty(&doc)?;
-        if path.as_os_str() == "-" {
-            writeln!(out, "{text}")?;
-        } else {
-            std::fs::write(path, text + "\n")
-                .with_context(|| format!("writing {}", path.display()))?;
-        }
+        crate::util::write_json(path, &doc)?;
     }
     Ok(())
 }

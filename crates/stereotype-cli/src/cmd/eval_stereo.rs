@@ -171,12 +171,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "rows": rows.iter().map(row_json).collect::<Vec<_>>(),
             "mean": m,
         });
-        let text = serde_json::to_string_pretty(&j)?;
-        if p.as_os_str() == "-" {
-            writeln!(out, "{text}")?;
-        } else {
-            std::fs::write(p, text + "\n").with_context(|| format!("writing {}", p.display()))?;
-        }
+        crate::util::write_json(p, &j)?;
     }
     Ok(())
 }

@@ -352,13 +352,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         let (m, fps) = mean(&rows);
         let overall = row(&("overall".to_string(), m, fps))?;
         let doc = serde_json::json!({ "recordings": recs, "overall": overall });
-        let text = serde_json::to_string_pretty(&doc)?;
-        if path.as_os_str() == "-" {
-            println!("{text}");
-        } else {
-            std::fs::write(path, text + "\n")
-                .with_context(|| format!("writing {}", path.display()))?;
-        }
+        crate::util::write_json(path, &doc)?;
     }
     if !failed.is_empty() {
         bail!(

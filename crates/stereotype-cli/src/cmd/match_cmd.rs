@@ -345,12 +345,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .unwrap_or_default()
     );
     if let Some(j) = &args.json {
-        let text = serde_json::to_string_pretty(&report)?;
-        if j.as_os_str() == "-" {
-            println!("{text}");
-        } else {
-            std::fs::write(j, text + "\n").with_context(|| format!("writing {}", j.display()))?;
-        }
+        crate::util::write_json(j, &report)?;
     }
     Ok(())
 }

@@ -200,12 +200,7 @@ fn press(a: PressArgs) -> anyhow::Result<()> {
     }
     writeln!(out, "wrote {}", a.out.display())?;
     if let Some(path) = &a.json {
-        let text = serde_json::to_string_pretty(&report)? + "\n";
-        if path.as_os_str() == "-" {
-            out.write_all(text.as_bytes())?;
-        } else {
-            std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))?;
-        }
+        crate::util::write_json(path, &report)?;
     }
     Ok(())
 }
