@@ -12,15 +12,25 @@ pub fn is_broken_pipe(e: &anyhow::Error) -> bool {
     })
 }
 
-/// Refuses to replace an existing file unless `force` is set: nothing the user made is
-/// overwritten without asking.
-pub fn check_output(path: &Path, force: bool) -> anyhow::Result<()> {
+/// Refuses an existing `path` unless `force` (nothing is created: for checks made before the
+/// work whose output is written only at the end).
+///
+/// # Errors
+/// `path` exists and `force` is false; the message names it and `--force`.
+pub fn refuse_overwrite(path: &Path, force: bool) -> anyhow::Result<()> {
     if path.exists() && !force {
         bail!(
             "{} already exists; pass --force to overwrite it",
             path.display()
         );
     }
+    Ok(())
+}
+
+/// Refuses to replace an existing file unless `force` is set: nothing the user made is
+/// overwritten without asking.
+pub fn check_output(path: &Path, force: bool) -> anyhow::Result<()> {
+    refuse_overwrite(path, force)?;
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("creating folder {}", dir.display()))?;

@@ -27,6 +27,13 @@ fn text(o: &Output) -> String {
     )
 }
 
+/// Whether every sample of a dataset manifest is in `split`.
+fn all_in_split(manifest: &serde_json::Value, split: &str) -> bool {
+    manifest["samples"]
+        .as_array()
+        .is_some_and(|v| v.iter().all(|x| x["split"] == split))
+}
+
 /// A 1.6-s quickstart clip with the true rig at `dir/rec`.
 fn render_clip(dir: &Path) {
     let o = stereotype(
@@ -218,13 +225,7 @@ fn candidate_dataset_labels_the_recognisers_presses_from_truth() {
         others <= predicted - matched,
         "{others} of {predicted} − {matched}"
     );
-    assert!(
-        m["samples"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .all(|x| x["split"] == "train")
-    );
+    assert!(all_in_split(&m, "train"));
 
     let o = candidates(&[
         "--every",
@@ -249,13 +250,7 @@ fn candidate_dataset_labels_the_recognisers_presses_from_truth() {
         counts(&m4, "rest") + counts(&m4, "hover") > others,
         "sampling adds non-presses"
     );
-    assert!(
-        m4["samples"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .all(|x| x["split"] == "val")
-    );
+    assert!(all_in_split(&m4, "val"));
 
     // Nothing is overwritten without asking; unknown --val names, bad windows and two
     // recordings of one name are refused.

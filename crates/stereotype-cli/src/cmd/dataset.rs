@@ -9,9 +9,8 @@ use anyhow::{Context, bail};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use stereotype_learn::{
-    ArchSpec, AugmentParams, Augmenter, CutParams, DatasetParams, InputSpec, LabelCounts,
-    ModelSpec, PatchDataset, PressLabel, PressNet, PressVerifier, RecordingInfo, Sample,
-    SampleInfo, build_dataset, preview_grid,
+    AugmentParams, Augmenter, CutParams, DatasetParams, LabelCounts, PatchDataset, PressLabel,
+    PressVerifier, RecordingInfo, Sample, SampleInfo, build_dataset, preview_grid,
 };
 use stereotype_stereo::SgmParams;
 use stereotype_typing::recognizer::RecognizerParams;
@@ -184,14 +183,9 @@ fn candidates(a: CandidatesArgs) -> anyhow::Result<()> {
         );
     }
     // Refused before any work; the folder itself is only made when the dataset is saved.
-    let manifest = a.out.join("manifest.json");
-    if manifest.exists() && !a.force {
-        bail!(
-            "{} already exists; pass --force to overwrite it",
-            manifest.display()
-        );
-    }
-    let net = PressNet::new(ModelSpec::new(InputSpec::default(), ArchSpec::fast()), 0)?;
+    util::refuse_overwrite(&a.out.join("manifest.json"), a.force)?;
+    // The built-in verifier is only the patch cutter here (its input spec): no veto.
+    let net = crate::cmd::type_cmd::builtin_press_net()?;
     let mut samples = Vec::new();
     let mut infos = Vec::new();
     let mut recordings = Vec::new();

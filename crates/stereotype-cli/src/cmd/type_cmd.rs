@@ -761,24 +761,21 @@ mod tests {
     struct Flags {
         #[command(flatten)]
         hands: HandArgs,
-    }
-
-    fn parse(args: &[&str]) -> HandArgs {
-        Flags::try_parse_from(std::iter::once("t").chain(args.iter().copied()))
-            .expect("flags parse")
-            .hands
-    }
-
-    #[derive(Parser)]
-    struct ModelFlags {
         #[command(flatten)]
         model: PressModelArgs,
     }
 
-    fn model(args: &[&str]) -> PressModelArgs {
-        ModelFlags::try_parse_from(std::iter::once("t").chain(args.iter().copied()))
+    fn flags(args: &[&str]) -> Flags {
+        Flags::try_parse_from(std::iter::once("t").chain(args.iter().copied()))
             .expect("flags parse")
-            .model
+    }
+
+    fn parse(args: &[&str]) -> HandArgs {
+        flags(args).hands
+    }
+
+    fn model(args: &[&str]) -> PressModelArgs {
+        flags(args).model
     }
 
     /// The model built into the binary is the committed folder's: the same spec and the same
