@@ -460,14 +460,19 @@ impl Simulator {
         }
     }
 
-    /// Presses whose contact falls inside the clip.
+    /// The presses the clip shows: those whose key has gone down to its actuation point
+    /// ([`crate::typist::Press::t_actuation`]; on paper: whose pad touches it) at or before
+    /// the last frame. A press that has only begun when the clip ends, its pad on the key top
+    /// in the last frame, is not in it: no frame shows the key going down, so nothing tells it
+    /// from a finger coming to rest there, and a keyboard would not have registered it yet.
     #[must_use]
     pub fn presses_in_clip(&self) -> Vec<&crate::typist::Press> {
-        let end = self.frames as f64 / self.scenario.rig.fps;
+        // A microsecond's slack: an actuation that falls on the last frame's instant counts.
+        let last = (self.frames.max(1) - 1) as f64 / self.scenario.rig.fps + 1e-6;
         self.plan
             .presses
             .iter()
-            .filter(|p| p.t_contact < end)
+            .filter(|p| p.t_actuation() <= last)
             .collect()
     }
 

@@ -36,6 +36,20 @@ pub struct Press {
     pub key_index: usize,
 }
 
+impl Press {
+    /// Share of the key travel at which the key registers: a typical switch actuates at 2 of
+    /// its 4 mm.
+    pub const ACTUATION: f64 = 0.5;
+
+    /// Time the key has gone down [`Press::ACTUATION`] of its travel (s; the contact on
+    /// paper, where there is no travel). The key goes down at a constant speed from the
+    /// contact to the bottom ([`Plan::key_depth`]).
+    #[must_use]
+    pub fn t_actuation(&self) -> f64 {
+        self.t_contact + Self::ACTUATION * (self.t_bottom - self.t_contact)
+    }
+}
+
 #[derive(Clone, Copy, Debug)]
 struct Kf {
     t: f64,

@@ -49,7 +49,8 @@ fn writes_a_complete_recording() {
         truth["presses"].as_array().unwrap().len(),
         sim.presses_in_clip().len()
     );
-    // The typed text is a prefix of the intended one, except a typo not yet corrected at the end.
+    // The typed text is a prefix of the intended one, except a typo not yet corrected at the end;
+    // 1.1 s of fast typing (the last frame's instant) holds four keys gone down.
     let typed = sim.typed_text();
     let intended = &sim.scenario.typist.text;
     let common = typed
@@ -58,7 +59,7 @@ fn writes_a_complete_recording() {
         .take_while(|(a, b)| a == b)
         .count();
     assert!(
-        typed.chars().count() >= 5 && common + 1 >= typed.chars().count(),
+        typed.chars().count() >= 4 && common + 1 >= typed.chars().count(),
         "{typed:?}"
     );
     assert!(dir.path().join("truth/depth_000003.pfm").exists());
@@ -78,4 +79,52 @@ fn every_builtin_scenario_renders() {
         let f = sim.render(sim.frames - 1);
         assert_eq!(f.truth.fingertips.len(), 10, "{name}");
     }
+}
+
+/// A clip that ends while a key is still on its way down to the actuation point does not hold
+/// that press: it enters the clip's presses and text once a frame shows the key that far down.
+/// The clip is cut on a frame between a press's contact and its actuation (found in the plan:
+/// at 60 fps a frame falls inside the first 9 ms of the 18 ms descent of about half the
+/// presses), then on the first frame after the actuation.
+#[test]
+fn a_press_counts_once_its_key_is_down_in_a_frame() {
+    let sc = Scenario::builtin("quickstart").unwrap();
+    let mut sim = Simulator::new(&sc, None).unwrap();
+    let fps = sc.rig.fps;
+    let (i, cut) = sim
+        .plan
+        .presses
+        .iter()
+        .enumerate()
+        .skip(2)
+        .filter(|(_, p)| !p.code.starts_with("Shift") && p.code != "Backspace")
+        .find_map(|(i, p)| {
+            let k = (p.t_contact * fps).ceil() as usize;
+            (k as f64 / fps < p.t_actuation() - 1e-3).then_some((i, k))
+        })
+        .expect("a press with a frame before its actuation");
+    let press = sim.plan.presses[i].clone();
+    sim.frames = cut + 1;
+    assert!(
+        sim.presses_in_clip()
+            .iter()
+            .all(|p| p.t_contact != press.t_contact),
+        "{press:?} is not down in the last frame {cut}"
+    );
+    let before = sim.typed_text();
+    let actuated = (press.t_actuation() * fps).ceil() as usize;
+    sim.frames = actuated + 1;
+    assert!(
+        sim.presses_in_clip()
+            .iter()
+            .any(|p| p.t_contact == press.t_contact),
+        "{press:?} is down in frame {actuated}"
+    );
+    let after = sim.typed_text();
+    assert_eq!(
+        after.chars().count(),
+        before.chars().count() + 1,
+        "{before:?} → {after:?}"
+    );
+    assert!(after.starts_with(&before), "{before:?} → {after:?}");
 }
