@@ -212,8 +212,9 @@ pub struct Landing {
     /// fell 6 mm (main block at 400 mm, 3 landings) and 14 mm (numpad at 300 mm, 17) short of
     /// the key's centre on that axis; 10 mm puts 19 of the 20 inside their key (half a key is
     /// 9.5 mm) where none shifted put 6 there (docs/bench/2026-12-13-typing.md). A landing
-    /// whose dwell reads at or below the key tops, and a press seen below them, is not
-    /// shifted: its contact point is the pad's. Nor is one whose shifted point falls on
+    /// whose dwell reads at or below the key tops both in pad heights and as measured (before
+    /// the finger's height reference, [`TipSample::reference_mm`]), and a press seen below
+    /// them, is not shifted: its contact point is the pad's. Nor is one whose shifted point falls on
     /// another finger's key (touch typing's assignment in the layout) while the point seen
     /// lies on the pressing finger's own: that finger was flatter than the shift assumes
     /// (fast-typist-s34 and noisy-webcam-s74 typed `m` for the middle finger's `k`).
@@ -1510,12 +1511,16 @@ impl PressDetector {
             (None, None) => return,
         };
         // A landing that dwells above the key tops is seen at a knuckle: its pad lies toward
-        // the typist.
+        // the typist. Above them as measured, too: a finger's height reference is learned from
+        // its own presses, and one learned at a knuckle makes the next knuckle read at the key
+        // bottom (numpad: the middle finger's `8`, seen 1.5 mm over the key tops at the bottom
+        // of its travel, set its floor, and its `2`, seen 6.5 mm over them, then read 0 and was
+        // typed `5`).
         let mut pos = st.contact_pos.unwrap_or(s.pos_mm);
         let seen_at = pos;
         if let Some(l) = landed
             && !confirmed
-            && st.still.0 > 0.0
+            && (st.still.0 > 0.0 || st.still.0 + s.reference_mm > 0.0)
         {
             // How far toward the typist depends on how steep the finger is, which the dwell
             // does not tell: where the shifted point falls on another finger's key and the
@@ -3326,6 +3331,38 @@ mod tests {
         };
         assert_eq!(press_by(Finger::new(Hand::Right, 3)), ["KeyK"]);
         assert_eq!(press_by(Finger::new(Hand::Right, 2)), ["KeyM"]);
+    }
+
+    /// numpad (default length, the twenty-fourth session): the right middle finger's floor was
+    /// set by an `8` it pressed with its pad nearly in view, and its `2` then reads 0 mm in pad
+    /// heights through the dwell (its trace, frames 211–231), 6.5 mm over the key tops as
+    /// measured, seen 16 mm short of the key's centre (`5`'s lower half). As measured it
+    /// dwells above the key tops: a knuckle, shifted toward the typist onto `2`. With no
+    /// reference the same readings are the pad's own, on `5`.
+    #[test]
+    fn a_landing_measured_above_the_key_tops_is_a_knuckle_whatever_its_reference() {
+        let layout = Layout::builtin("numpad").unwrap();
+        let h = [
+            15.82, 18.30, 18.43, 18.76, 17.64, 16.85, 11.96, 6.41, 3.56, 0.44, -0.21, 0.03, -0.04,
+            0.06, 0.04, -0.03, -0.17, 2.15, 4.20, 7.10, 11.14,
+        ];
+        let press_with = |reference_mm: f64| {
+            let mut det = PressDetector::new(PressParams::default()).unwrap();
+            let mut out = Vec::new();
+            for (i, &h) in h.iter().enumerate() {
+                let s = TipSample {
+                    reference_mm,
+                    ..sample(Finger::new(Hand::Right, 3), [26.8, 50.4], h)
+                };
+                det.update(i, i as f64 * 1000.0 / 60.0, &[s], &layout, &mut out);
+            }
+            out.into_iter()
+                .filter(|e| e.kind == EventKind::Press)
+                .map(|e| e.code)
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(press_with(6.45), ["Numpad2"]);
+        assert_eq!(press_with(0.0), ["Numpad5"]);
     }
 
     /// dim-light, 2026-12-18: the left middle finger presses `e` and holds it; for three
