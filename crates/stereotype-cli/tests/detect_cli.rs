@@ -94,3 +94,41 @@ fn detect_names_a_bad_cascade_file() {
     assert!(err.contains("bad.xml"), "{err}");
     assert!(!err.contains("panicked"), "{err}");
 }
+
+/// Every output is checked before any work: an existing `--json` file is refused (naming it and
+/// `--force`) before the cascade is even read, with no overlay written; two images of one name,
+/// whose overlays would be one file, are refused naming both.
+#[test]
+fn detect_refuses_outputs_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("bad.xml"), "<opencv_storage><cascade>").unwrap();
+    std::fs::create_dir_all(dir.path().join("a")).unwrap();
+    std::fs::create_dir_all(dir.path().join("b")).unwrap();
+    for p in ["x.pgm", "a/y.pgm", "b/y.pgm"] {
+        std::fs::write(dir.path().join(p), b"P5\n1 1\n255\n\0").unwrap();
+    }
+    std::fs::write(dir.path().join("r.json"), "{}").unwrap();
+    let run = |args: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_stereotype"))
+            .args(["detect", "--cascade", "bad.xml", "--out", "o"])
+            .args(args)
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(1), "{args:?}");
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    let err = run(&["x.pgm", "--json", "r.json"]);
+    assert!(err.contains("r.json") && err.contains("--force"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join("r.json")).unwrap(),
+        "{}"
+    );
+    assert!(!dir.path().join("o").exists());
+    let err = run(&["a/y.pgm", "b/y.pgm"]);
+    assert!(
+        err.contains("a/y.pgm") && err.contains("b/y.pgm") && err.contains("y.png"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+}

@@ -245,3 +245,30 @@ fn find_object_reports_pnp_pose_with_camera() {
     );
     assert!((vec3(&pb["rvec"]) - rvec).norm() <= 1e-6, "{pa} {pb}");
 }
+
+/// An existing `--json` file is refused (naming it and `--force`) before any work: before the
+/// images are even read, and with no overlay written.
+#[test]
+fn find_object_refuses_an_existing_report_before_any_work() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let json = tmp.path().join("r.json");
+    std::fs::write(&json, "{}").expect("write");
+    let overlay = tmp.path().join("o.png");
+    let p = |n: &str| tmp.path().join(n).to_string_lossy().into_owned();
+    let o = run(&[
+        "find-object",
+        "--template",
+        &p("missing-template.png"),
+        "--scene",
+        &p("missing-scene.png"),
+        "--out",
+        &p("o.png"),
+        "--json",
+        &p("r.json"),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("r.json") && err.contains("--force"), "{err}");
+    assert_eq!(std::fs::read_to_string(&json).expect("json"), "{}");
+    assert!(!overlay.exists());
+}

@@ -1,6 +1,6 @@
 //! `stereotype detect`: objects found by an OpenCV cascade, drawn and listed.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use stereotype_core::{Rgb8, Size, color, draw, io};
@@ -73,21 +73,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         };
         bail!("{flag}: {e}");
     }
+    // Every output is checked before any work, so that an existing file refused halfway does
+    // not leave some images done, and two images of one name do not write one file.
+    let outputs = overlay_paths(&args.images, &args.out)?;
+    for out in &outputs {
+        crate::util::refuse_overwrite(out, args.force)?;
+    }
+    if let Some(j) = args.json.as_ref().filter(|j| j.as_os_str() != "-") {
+        crate::util::check_output(j, args.force)?;
+    }
     let classifier = CascadeClassifier::load(&args.cascade)?;
     let window = classifier.cascade().window_size();
     let mut detector = classifier.into_detector();
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating folder {}", args.out.display()))?;
     let mut report = Vec::new();
-    for path in &args.images {
+    for (path, out) in args.images.iter().zip(outputs) {
         let gray = read_gray_like_opencv(path)?;
         let found = detector.detect(&gray.view(), &params)?;
-        let stem = path
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "image".into());
-        let out = args.out.join(format!("{stem}.png"));
-        crate::util::check_output(&out, args.force)?;
         let mut img = match io::read(path)?.to_rgb8() {
             Some(rgb) => rgb,
             None => color::rgb_from_gray(&gray.view()),
@@ -138,10 +141,32 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "max_size": args.max_size,
             "results": report,
         });
-        if j.as_os_str() != "-" {
-            crate::util::check_output(j, args.force)?;
-        }
         crate::util::write_json(j, &doc)?;
     }
     Ok(())
+}
+
+/// The overlay of each image: OUT/NAME.png, NAME its file stem.
+///
+/// # Errors
+/// Two images with one stem (their overlays would be one file).
+fn overlay_paths(images: &[PathBuf], out: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    let mut paths: Vec<PathBuf> = Vec::with_capacity(images.len());
+    for image in images {
+        let stem = image
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "image".into());
+        let path = out.join(format!("{stem}.png"));
+        if let Some(j) = paths.iter().position(|p| *p == path) {
+            bail!(
+                "{} and {} would both be drawn to {}: give images of different names",
+                images[j].display(),
+                image.display(),
+                path.display()
+            );
+        }
+        paths.push(path);
+    }
+    Ok(paths)
 }

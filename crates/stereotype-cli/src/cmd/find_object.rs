@@ -141,7 +141,12 @@ fn convex(q: &[(f64, f64); 4]) -> bool {
 
 /// Runs the subcommand.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    // Every output is checked before any work: an existing file refused after the matching
+    // would waste it.
     crate::util::check_output(&args.out, args.force)?;
+    if let Some(j) = args.json.as_ref().filter(|j| j.as_os_str() != "-") {
+        crate::util::check_output(j, args.force)?;
+    }
     let camera = match &args.camera {
         Some(p) => Some(
             stereotype_calib::files::read_camera(p)
@@ -265,9 +270,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 "rms_px": rms,
             })),
         });
-        if j.as_os_str() != "-" {
-            crate::util::check_output(j, args.force)?;
-        }
         crate::util::write_json(j, &report)?;
     }
     Ok(())
