@@ -212,9 +212,10 @@ pub struct Landing {
     /// fell 6 mm (main block at 400 mm, 3 landings) and 14 mm (numpad at 300 mm, 17) short of
     /// the key's centre on that axis; 10 mm puts 19 of the 20 inside their key (half a key is
     /// 9.5 mm) where none shifted put 6 there (docs/bench/2026-12-13-typing.md). A landing
-    /// whose dwell reads at or below the key tops both in pad heights and as measured (before
-    /// the finger's height reference, [`TipSample::reference_mm`]), and a press seen below
-    /// them, is not shifted: its contact point is the pad's. Nor is one whose shifted point falls on
+    /// whose dwell reads at or below the key tops in pad heights and no more than 3 mm above
+    /// them as measured (before the finger's height reference, [`TipSample::reference_mm`]; a
+    /// knuckle reads +5 mm or more there), and a press seen below them, is not shifted: its
+    /// contact point is the pad's. Nor is one whose shifted point falls on
     /// another finger's key (touch typing's assignment in the layout) while the point seen
     /// lies on the pressing finger's own: that finger was flatter than the shift assumes
     /// (fast-typist-s34 and noisy-webcam-s74 typed `m` for the middle finger's `k`).
@@ -791,6 +792,16 @@ const SAME_SAMPLE_MS: f64 = 1.0;
 /// Most that one interval between a finger's samples counts as time it was seen (ms; see
 /// [`FingerState::interval_ms`]).
 const MAX_INTERVAL_MS: f64 = 50.0;
+
+/// Lowest a landing's dwell may read as measured (before the finger's height reference, mm
+/// above the key tops) to be a knuckle whatever the reference says (see
+/// [`Landing::pad_offset_mm`]). A pad in view at the bottom of the travel reads about −3 mm
+/// (the top of the tip 1 mm over the pad, 4 mm down), and about +1 mm on the key top on its
+/// way down, where a landing whose [`Landing::still_ms`] is two samples can fire (at 15 ms,
+/// dim-light-s92's `r`, far-camera-s98's `i` and quickstart-s100's `u` did, reading +0.6…+0.8,
+/// and a threshold of 0 shifted all three onto the row below); a knuckle over a pad at the
+/// bottom reads +5…+12 (the numpad's `2`: +6.5).
+const KNUCKLE_MEASURED_MM: f64 = 3.0;
 
 /// Highest a finger may settle for a press from there to count as pushed from a rest on the
 /// keys (mm; see [`FingerState::slid_from_settle`]): resting fingers read −1…+1.
@@ -1511,16 +1522,16 @@ impl PressDetector {
             (None, None) => return,
         };
         // A landing that dwells above the key tops is seen at a knuckle: its pad lies toward
-        // the typist. Above them as measured, too: a finger's height reference is learned from
-        // its own presses, and one learned at a knuckle makes the next knuckle read at the key
-        // bottom (numpad: the middle finger's `8`, seen 1.5 mm over the key tops at the bottom
+        // the typist. Well above them as measured, too: a finger's height reference is learned
+        // from its own presses, and one learned at a knuckle makes the next knuckle read at the
+        // key bottom (numpad: the middle finger's `8`, seen 1.5 mm over the key tops at the bottom
         // of its travel, set its floor, and its `2`, seen 6.5 mm over them, then read 0 and was
         // typed `5`).
         let mut pos = st.contact_pos.unwrap_or(s.pos_mm);
         let seen_at = pos;
         if let Some(l) = landed
             && !confirmed
-            && (st.still.0 > 0.0 || st.still.0 + s.reference_mm > 0.0)
+            && (st.still.0 > 0.0 || st.still.0 + s.reference_mm > KNUCKLE_MEASURED_MM)
         {
             // How far toward the typist depends on how steep the finger is, which the dwell
             // does not tell: where the shifted point falls on another finger's key and the
@@ -3363,6 +3374,38 @@ mod tests {
         };
         assert_eq!(press_with(6.45), ["Numpad2"]);
         assert_eq!(press_with(0.0), ["Numpad5"]);
+    }
+
+    /// dim-light-s92 (its trace, frames 52–62): the left index finger comes down onto `r` in
+    /// view, its reference 1.6 mm. With a still time of two samples the landing fires on the
+    /// key top at −1.0 mm (+0.6 as measured): the pad's own point, not a knuckle's, so `r` and
+    /// not `f` below it.
+    #[test]
+    fn a_pad_landing_on_the_key_top_is_not_taken_for_a_knuckle() {
+        let layout = Layout::builtin("ansi-104").unwrap();
+        let h = [
+            10.66, 10.55, 10.21, 10.66, 6.48, 0.76, -1.02, -4.55, -4.0, -3.86, -5.9, 2.0, 12.0,
+        ];
+        let params = PressParams {
+            landing: Some(Landing {
+                still_ms: 15.0,
+                ..Landing::default()
+            }),
+            ..PressParams::default()
+        };
+        let mut det = PressDetector::new(params).unwrap();
+        let mut out = Vec::new();
+        for (i, &h) in h.iter().enumerate() {
+            let s = TipSample {
+                reference_mm: 1.65,
+                ..sample(Finger::new(Hand::Left, 2), [95.6, 57.8], h)
+            };
+            det.update(i, i as f64 * 1000.0 / 60.0, &[s], &layout, &mut out);
+        }
+        let presses: Vec<_> = out.iter().filter(|e| e.kind == EventKind::Press).collect();
+        assert_eq!(presses.len(), 1, "{out:?}");
+        assert_eq!(presses[0].code, "KeyR", "{out:?}");
+        assert_eq!(presses[0].frame, 6, "{out:?}");
     }
 
     /// dim-light, 2026-12-18: the left middle finger presses `e` and holds it; for three
