@@ -214,8 +214,8 @@ pub struct Landing {
     /// 9.5 mm) where none shifted put 6 there (docs/bench/2026-12-13-typing.md). A landing
     /// whose dwell reads at or below the key tops in pad heights and no more than 3 mm above
     /// them as measured (before the finger's height reference, [`TipSample::reference_mm`]; a
-    /// knuckle reads +5 mm or more there), and a press seen below them, is not shifted: its
-    /// contact point is the pad's. Nor is one whose shifted point falls on
+    /// pad in view reads +1 mm there at most), and a press seen below them, is not shifted:
+    /// its contact point is the pad's. Nor is one whose shifted point falls on
     /// another finger's key (touch typing's assignment in the layout) while the point seen
     /// lies on the pressing finger's own: that finger was flatter than the shift assumes
     /// (fast-typist-s34 and noisy-webcam-s74 typed `m` for the middle finger's `k`).
@@ -799,8 +799,9 @@ const MAX_INTERVAL_MS: f64 = 50.0;
 /// (the top of the tip 1 mm over the pad, 4 mm down), and about +1 mm on the key top on its
 /// way down, where a landing whose [`Landing::still_ms`] is two samples can fire (at 15 ms,
 /// dim-light-s92's `r`, far-camera-s98's `i` and quickstart-s100's `u` did, reading +0.6…+0.8,
-/// and a threshold of 0 shifted all three onto the row below); a knuckle over a pad at the
-/// bottom reads +5…+12 (the numpad's `2`: +6.5).
+/// and a threshold of 0 shifted all three onto the row below). A knuckle well above its pad
+/// reads more (the numpad's `2`: +6.5); one just above it (+1.9 on the numpad's `.`) reads
+/// above the key tops in pad heights too, and is shifted for that.
 const KNUCKLE_MEASURED_MM: f64 = 3.0;
 
 /// Highest a finger may settle for a press from there to count as pushed from a rest on the
